@@ -1,6 +1,7 @@
-"""What runs inside each ``MjavVecEnv`` worker process (see ``mjav.envs.vec``); imports no torch.
+"""What runs inside each ``MjavVecEnv`` worker process (see ``mjav.envs.vec``); imports no torch itself.
 
-Kept free of torch and rsl-rl so that worker processes stay small and start fast.
+Kept free of torch and rsl-rl so that worker processes stay small and start fast (an audio task's
+spectrogram sensor loads torch for its FFTs, :mod:`mjav.sensors.fft`).
 """
 from __future__ import annotations
 

@@ -17,7 +17,6 @@ from collections import OrderedDict
 from functools import lru_cache
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy import fft as sfft
 from scipy.io import wavfile
 from scipy.signal import get_window
@@ -26,6 +25,7 @@ from mjav.acoustics.render import BinauralRenderer
 from mjav.acoustics.response import AcousticBake
 from mjav.cache import content_hash
 from mjav.paths import ASSETS_DIR, asset
+from mjav.sensors import fft as fast_fft
 from mjav.sensors.audio_cache import PairRenderer
 from mjav.sensors.head import MeasuredHead, NoHead, SphericalHead, make_head
 
@@ -66,30 +66,22 @@ def spectrogram(binaural: np.ndarray) -> np.ndarray:
     x = np.asarray(binaural)
     if x.shape != (2, SAMPLE_RATE):
         raise ValueError(f"spectrogram: expected a (2, {SAMPLE_RATE}) binaural waveform, got {x.shape}")
-    # librosa.stft(center=True): frames centred on multiples of the hop, reflection padding by
-    # n_fft / 2, the 400-sample window centred in the 512-sample frame. Only |STFT| is kept and the
-    # window's offset inside the frame changes only the phase, so the windowed 400 samples are
-    # transformed zero-padded. float32 throughout (relative error ~1e-6; a test checks the definition).
-    n, half, off = x.shape[1], N_FFT // 2, (N_FFT - WIN) // 2
-    padded = np.empty((2, n + N_FFT), np.float32)
-    padded[:, half:half + n] = x
-    padded[:, :half] = x[:, half:0:-1]  # reflect, as numpy.pad(mode="reflect")
-    padded[:, half + n:] = x[:, n - 2:n - half - 2:-1]
-    frames = sliding_window_view(padded, N_FFT, axis=-1)[:, ::HOP, off:off + WIN]  # (2, 101, 400) view
-    t = frames.shape[1]
-    buf = np.zeros((2, -(-t // 4) * 4, N_FFT), np.float32)  # frames padded to whole pooling blocks with zeros
-    np.multiply(frames, _window(), out=buf[:, :t, :WIN])
-    mag = np.abs(sfft.rfft(buf, axis=-1, overwrite_x=True))  # (2, 104, 257)
+    # torch.stft (MKL) is librosa.stft(center=True): frames centred on multiples of the hop, reflection
+    # padding by n_fft / 2, the 400-sample window centred in the 512-sample frame; float32 throughout
+    # (relative error ~1e-6; a test checks the definition). The magnitude and pooling stay in numpy,
+    # faster than torch's elementwise ops on arrays this small.
+    mag = np.abs(fast_fft.stft(np.ascontiguousarray(x, np.float32), N_FFT, HOP, _window()))  # (2, 257, 101)
     # 4 x 4 mean pooling, zero-padded at the ends (skimage block_reduce), as adds of strided slices
     # (several times faster than .mean(axis=(2, 4)) here)
-    p = mag.reshape(2, mag.shape[1] // 4, 4, mag.shape[2])
-    p = p[:, :, 0] + p[:, :, 1] + p[:, :, 2] + p[:, :, 3]
-    f = p.shape[2]
-    q = np.zeros((2, p.shape[1], -(-f // 4) * 4), np.float32)
-    q[..., :f] = p
+    f, t = mag.shape[1:]
+    q = np.zeros((2, -(-f // 4) * 4, -(-t // 4) * 4), np.float32)
+    q[:, :f, :t] = mag
+    q = q.reshape(2, -1, 4, q.shape[2])
+    q = q[:, :, 0] + q[:, :, 1] + q[:, :, 2] + q[:, :, 3]  # (2, 65, 104)
     q = q.reshape(2, q.shape[1], -1, 4)
-    q = q[..., 0] + q[..., 1] + q[..., 2] + q[..., 3]
-    return np.log1p(q * np.float32(1 / 16)).transpose(2, 1, 0).copy()
+    q = q[..., 0] + q[..., 1] + q[..., 2] + q[..., 3]  # (2, 65, 26)
+    q *= np.float32(1 / 16)
+    return np.log1p(q, out=q).transpose(1, 2, 0).copy()
 
 
 class BinauralAudio:

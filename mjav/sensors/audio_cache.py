@@ -14,7 +14,7 @@ same RIR and the same 1 s signal in float32 (tests hold the RIR to 1e-5 and the 
   the sum over arrivals is a small matrix product per (j, b); measured heads take (2, K, F) responses;
 * per heading, tail: the (2, 2B) band gains times the cached matrix (sector powers cached per heading);
 * the RIR is convolved with the sound in float32, both ears as one complex signal (one FFT each
-  way), on a 5-smooth grid, the sound's spectrum cached.
+  way, torch's MKL FFT: :mod:`mjav.sensors.fft`), the sound's spectrum cached.
 
 What remains per heading is mostly FFT work (the 1 s x 1 s convolution and the STFT). Caching the
 tail already convolved with the sound would remove the convolution's tail share, but costs 2B = 12
@@ -31,6 +31,8 @@ from scipy import fft as sfft
 
 from mjav.acoustics.render import BinauralRenderer
 from mjav.acoustics.response import AcousticBake, LateTail
+from mjav.sensors import fft as fast_fft
+from mjav.sensors.fft import fast_length
 
 
 class PairTerms(NamedTuple):
@@ -218,15 +220,15 @@ class PairRenderer:
         """(2, signal_length) float32: ``sound`` convolved with the pair's RIR, the first signal_length samples."""
         h = self.rir(source, receiver, heading)
         # the two ears as the real and imaginary part of one complex signal: one complex FFT each
-        # way (the sound's spectrum is real-signal Hermitian, so the parts stay separate), which
-        # scipy does faster than two real FFTs of this length
-        n = sfft.next_fast_len(self.signal_length + h.shape[1] - 1, real=True)  # 5-smooth: faster than 7, 11
+        # way (the sound's spectrum is real-signal Hermitian, so the parts stay separate), faster
+        # than two real FFTs of this length
+        n = fast_length(self.signal_length + h.shape[1] - 1)
         z = np.zeros(n, np.complex64)
         z.real[:h.shape[1]] = h[0]
         z.imag[:h.shape[1]] = h[1]
-        spec = sfft.fft(z, overwrite_x=True)
+        spec = fast_fft.fft(z)
         spec *= self._sound_spectrum(sound_key, sound, n)
-        y = sfft.ifft(spec, overwrite_x=True)[:self.signal_length]
+        y = fast_fft.ifft(spec)[:self.signal_length]
         return np.stack([y.real, y.imag])
 
     def _sound_spectrum(self, sound_key: str, sound: np.ndarray, n: int) -> np.ndarray:
