@@ -69,3 +69,16 @@ def test_init_gives_near_uniform_policy() -> None:
     dist = CategoricalDistribution(8)
     dist.update(head(torch.randn(64, 32)))
     assert torch.allclose(dist.entropy, torch.full((64,), torch.log(torch.tensor(8.0)).item()), atol=0.01)
+
+
+def test_initial_probs_set_the_untrained_policy() -> None:
+    torch.manual_seed(0)
+    prior = [0.02, 0.6, 0.19, 0.19]
+    head = torch.nn.Linear(32, 4)
+    CategoricalDistribution(4, initial_probs=[2, 60, 19, 19]).init_mlp_weights(head)  # weights, normalised
+    dist = CategoricalDistribution(4)
+    dist.update(head(torch.randn(256, 32)))
+    assert torch.allclose(dist.mean.mean(0), torch.tensor(prior), atol=0.01)
+    for bad in ([0.5, 0.5], [1, 0, 1, 1], [1, float("nan"), 1, 1]):
+        with pytest.raises(ValueError, match="initial_probs must be 4 positive"):
+            CategoricalDistribution(4, initial_probs=bad)

@@ -194,3 +194,29 @@ def test_torchrun_without_cuda_is_refused(monkeypatch: pytest.MonkeyPatch) -> No
     monkeypatch.setenv("WORLD_SIZE", "2")
     with pytest.raises(ConfigError, match="needs CUDA"):
         build_config("pointgoal", "test", ["device=cuda:0"])
+
+
+def test_gru_step_loop_matches_nn_gru_with_resets() -> None:
+    from train.recurrence import gru_with_starts
+
+    torch.manual_seed(0)
+    gru = torch.nn.GRU(6, 5, num_layers=2)
+    steps, envs = 9, 3
+    x = torch.randn(steps, envs, 6, requires_grad=True)
+    starts = torch.zeros(steps, envs, dtype=torch.bool)
+    starts[0] = True
+    starts[3, 1] = starts[4, 0] = starts[4, 2] = starts[7, 1] = True
+    stored = torch.randn(steps, 2, envs, 5)  # a state per step, written in where a trajectory starts
+    out = gru_with_starts(gru, x, starts, lambda t, idx: stored[t][:, idx])
+    # reference: nn.GRU env by env, restarted from the stored state at each of its starts
+    ref = torch.zeros(steps, envs, 5)
+    for n in range(envs):
+        cuts = starts[:, n].nonzero().squeeze(1).tolist() + [steps]
+        for t0, t1 in zip(cuts[:-1], cuts[1:]):
+            y, _ = gru(x[t0:t1, n:n + 1], stored[t0][:, n:n + 1].contiguous())
+            ref[t0:t1, n] = y[:, 0]
+    assert torch.allclose(out, ref, atol=1e-5)
+    out.sum().backward()
+    assert x.grad is not None and torch.isfinite(x.grad).all() and gru.weight_hh_l1.grad is not None
+    with pytest.raises(ValueError, match="first step"):
+        gru_with_starts(gru, x, torch.zeros(steps, envs, dtype=torch.bool), lambda t, idx: stored[t][:, idx])

@@ -2,7 +2,8 @@
 
 The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 
-* ``env``: the suite task and the vectorized env (``num_envs`` None = one per CPU core);
+* ``env``: the suite task and the vectorized env (``num_envs`` None = ENVS_PER_CORE per CPU core, in one
+  worker process per core);
 * ``runner``: rsl-rl's ``OnPolicyRunner`` train config, with classes resolved by name
   (``"train.storage:SegmentPPO"``, ``"train.models:MultimodalRecurrentPolicy"``,
   ``"train.distributions:CategoricalDistribution"``); plain ``"PPO"`` works too (padded mini-batches);
@@ -50,15 +51,15 @@ BASE: dict[str, Any] = {
         "actor": {
             "class_name": "train.models:MultimodalRecurrentPolicy", "encoder_dim": 512, "rnn_type": "gru",
             "rnn_hidden_dim": 512, "rnn_num_layers": 1, "depth_max": 10.0,
-            "distribution_cfg": {"class_name": "train.distributions:CategoricalDistribution"},
+            "distribution_cfg": {"class_name": "train.distributions:CategoricalDistribution", "initial_probs": None},
         },
         "critic": {"class_name": "train.models:SharedTrunkCritic"},
     },
     "optimizer": {"betas": [0.9, 0.999], "eps": 1e-5},
     "constraint": None,
-    # torch CPU threads of the trainer while acting (env workers busy) and while updating (workers idle);
-    # None = torch's default (all cores). One thread acting avoids fighting the workers for the cores.
-    "threads": {"act": 1, "update": None},
+    # torch CPU threads of the trainer while acting and while updating; None = torch's default (all
+    # cores). rsl-rl's loop is synchronous, so the env workers wait while the trainer acts or updates.
+    "threads": {"act": None, "update": None},
 }
 
 _SHARED_CRITIC = "train.models:SharedTrunkCritic"
@@ -120,9 +121,15 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
     return cfg
 
 
+#: Default envs per CPU core. The policy then acts on batches of 16 on 2 cores: 0.48 ms/frame against
+#: 2.66 with one env per core, and the update's recurrent loop runs over 8x fewer, wider steps
+#: (train.bench, 2-core machine: 72 frames/s with 2 envs, 164-178 with 16).
+ENVS_PER_CORE = 8
+
+
 def resolved_num_envs(cfg: dict) -> int:
-    """``env.num_envs``, or one env per CPU core when it is None."""
-    return int(cfg["env"]["num_envs"] or os.cpu_count() or 1)
+    """``env.num_envs``, or ENVS_PER_CORE envs per CPU core when it is None."""
+    return int(cfg["env"]["num_envs"] or ENVS_PER_CORE * (os.cpu_count() or 1))
 
 
 def validate(cfg: dict) -> None:

@@ -31,12 +31,23 @@ class CategoricalDistribution(Distribution):
     ``log_prob`` and ``entropy`` equal those of ``torch.distributions.Categorical(logits=...)`` (tests check this).
     """
 
-    def __init__(self, output_dim: int, init_gain: float = 0.01) -> None:
-        """Create the distribution; ``init_gain`` is the orthogonal gain of the logits layer (seed: 0.01)."""
+    def __init__(self, output_dim: int, init_gain: float = 0.01, initial_probs: list[float] | None = None) -> None:
+        """Create the distribution; ``init_gain`` is the orthogonal gain of the logits layer (seed: 0.01).
+
+        ``initial_probs`` (one positive weight per action, normalised) sets the logits' biases to their
+        logs, so the untrained policy acts with about these probabilities instead of uniformly (e.g. the
+        training benchmark's agent stops rarely and turns depth on a quarter of the time).
+        """
         if output_dim < 2:
             raise ValueError(f"CategoricalDistribution needs at least 2 actions, got output_dim={output_dim}")
+        if initial_probs is not None:
+            p = torch.as_tensor(initial_probs, dtype=torch.float32)
+            if p.shape != (output_dim,) or not bool(torch.isfinite(p).all() and (p > 0).all()):
+                raise ValueError(f"initial_probs must be {output_dim} positive numbers, got {list(initial_probs)}")
+            initial_probs = (p / p.sum()).tolist()
         super().__init__(output_dim)
         self.init_gain = init_gain
+        self.initial_probs = initial_probs
         self._log_probs: torch.Tensor | None = None
 
     def _require(self) -> torch.Tensor:
@@ -113,6 +124,9 @@ class CategoricalDistribution(Distribution):
         last = [m for m in mlp.modules() if isinstance(m, nn.Linear)][-1]
         nn.init.orthogonal_(last.weight, gain=self.init_gain)
         nn.init.zeros_(last.bias)
+        if self.initial_probs is not None:
+            with torch.no_grad():
+                last.bias.copy_(torch.log(torch.tensor(self.initial_probs)))
 
 
 class _ArgmaxOneHot(nn.Module):

@@ -23,6 +23,7 @@ from rsl_rl.modules.distribution import Distribution
 from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
+from train.recurrence import gru_with_starts
 from train.storage import RolloutSegments
 
 #: Seed CNN layouts: (kernel sizes, strides). Audio uses the small layout for inputs under 30 bins on a side.
@@ -32,7 +33,9 @@ AUDIO_LAYOUT_LARGE = ((8, 4, 3), (4, 2, 1))
 
 
 def conv_stack(name: str, in_shape: tuple[int, int, int], layout: tuple, out_dim: int) -> nn.Sequential:
-    """Conv(32)-ReLU-Conv(64)-ReLU-Conv(64)-Flatten-Linear(out_dim)-ReLU for a (C, H, W) input, Kaiming-initialised."""
+    """Conv(32)-ReLU-Conv(64)-ReLU-Conv(64)-Flatten-Linear(out_dim)-ReLU for a (C, H, W) input, Kaiming-initialised.
+
+    Feed it channels-last inputs (``x.contiguous(memory_format=torch.channels_last)``)."""
     channels, height, width = in_shape
     kernels, strides = layout
     h, w = height, width
@@ -42,17 +45,19 @@ def conv_stack(name: str, in_shape: tuple[int, int, int], layout: tuple, out_dim
             raise ValueError(
                 f"observation '{name}' of {height}x{width} is too small for its CNN (kernels {kernels}, strides {strides})"
             )
+    # in-place ReLUs (a convolution's backward does not need its output) and channels-last weights:
+    # oneDNN's convolutions ran 1.35x (spectrogram) and 1.5x (128^2 depth) faster forward + backward so
     layers = [
-        nn.Conv2d(channels, 32, kernels[0], strides[0]), nn.ReLU(),
-        nn.Conv2d(32, 64, kernels[1], strides[1]), nn.ReLU(),
+        nn.Conv2d(channels, 32, kernels[0], strides[0]), nn.ReLU(inplace=True),
+        nn.Conv2d(32, 64, kernels[1], strides[1]), nn.ReLU(inplace=True),
         nn.Conv2d(64, 64, kernels[2], strides[2]),
-        nn.Flatten(), nn.Linear(64 * h * w, out_dim), nn.ReLU(),
+        nn.Flatten(), nn.Linear(64 * h * w, out_dim), nn.ReLU(inplace=True),
     ]
     for layer in layers:
         if isinstance(layer, (nn.Conv2d, nn.Linear)):
             nn.init.kaiming_normal_(layer.weight, nonlinearity="relu")
             nn.init.zeros_(layer.bias)
-    return nn.Sequential(*layers)
+    return nn.Sequential(*layers).to(memory_format=torch.channels_last)
 
 
 def _map_state(state: HiddenState, fn) -> HiddenState:
@@ -126,7 +131,7 @@ class MultimodalTrunk(nn.Module):
         """Features (B, feature_dim) of a flat batch; the depth CNN runs only on the frames whose depth is on."""
         parts = []
         for key in self.image_keys:
-            x = obs[key]
+            x = obs[key].contiguous(memory_format=torch.channels_last)  # the encoders' layout (conv_stack)
             if key == self.depth_key:
                 x = x * self.depth_scale  # metres in [0, 10] -> [0, 1]
                 if self.gated:
@@ -141,8 +146,11 @@ class MultimodalTrunk(nn.Module):
         return torch.cat(parts, dim=-1)
 
     def _run_segments(self, x: torch.Tensor, starts: torch.Tensor, start_state) -> torch.Tensor:
-        """GRU over a (T, N, F) rollout; where ``starts[t, n]`` (a trajectory begins) the state is reset to
-        ``start_state(t, envs)``, the stored one. Runs one GRU call per stretch between trajectory starts."""
+        """RNN over a (T, N, F) rollout; where ``starts[t, n]`` (a trajectory begins) the state is reset to
+        ``start_state(t, envs)``, the stored one. A GRU runs as one input projection and a step loop; an
+        LSTM as one call per stretch between trajectory starts."""
+        if isinstance(self.rnn.rnn, nn.GRU):  # one input projection and a step loop (train.recurrence)
+            return gru_with_starts(self.rnn.rnn, x, starts, start_state)
         steps = x.shape[0]
         cuts = starts.any(dim=1).nonzero().squeeze(1).tolist() + [steps]
         if cuts[0] != 0:

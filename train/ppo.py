@@ -1,6 +1,6 @@
 """Headless PPO training of the seed's agents on any ``mjav.suite`` task (rsl-rl 5.x).
 
-    mjav-train --preset audiopointgoal                  # the seed's scale, one env per CPU core
+    mjav-train --preset audiopointgoal                  # the seed's scale, 8 envs per CPU core
     mjav-train --preset pointgoal --budget quick --eval 100   # ~10 min on 2 cores, then trained vs random
     mjav-train --resume runs/pointgoal/quick_s0         # continue the latest checkpoint of a run
     mjav-train --preset scheduled --set runner.algorithm.entropy_coef=0.05 --set env.num_envs=8
@@ -137,7 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="run seed (default 0)")
     p.add_argument("--device", help="cpu or cuda[:N]; under torchrun 'cuda' means cuda:LOCAL_RANK")
     p.add_argument("--iterations", type=int, help="total PPO iterations (runner.max_iterations)")
-    p.add_argument("--num-envs", type=int, help="parallel environments (default: one per core)")
+    p.add_argument("--num-envs", type=int, help="parallel environments (default: 8 per core, in one worker process per core)")
     p.add_argument("--log-dir", default="runs", help="root of run folders (default runs/)")
     p.add_argument("--run-name", help="run folder name (default <budget>_s<seed>)")
     p.add_argument("--resume", help="checkpoint file or run folder to continue (its config.yaml is used)")
