@@ -42,6 +42,9 @@ def _run_worker(task: str, task_kwargs: dict, steps: int, seed: int, queue) -> N
 
 def run(task: str, task_kwargs: dict, steps: int, workers: int, seed: int = 0) -> dict:
     """Aggregate steps/s and per-step milliseconds by phase over ``workers`` processes."""
+    from mjav.envs.worker import one_thread_per_worker
+
+    one_thread_per_worker()
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     procs = [ctx.Process(target=_run_worker, args=(task, task_kwargs, steps, seed + i, queue)) for i in range(workers)]

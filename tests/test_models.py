@@ -220,3 +220,17 @@ def test_gru_step_loop_matches_nn_gru_with_resets() -> None:
     assert x.grad is not None and torch.isfinite(x.grad).all() and gru.weight_hh_l1.grad is not None
     with pytest.raises(ValueError, match="first step"):
         gru_with_starts(gru, x, torch.zeros(steps, envs, dtype=torch.bool), lambda t, idx: stored[t][:, idx])
+
+
+def test_bf16_encoders_give_float32_features_close_to_fp32() -> None:
+    obs = make_obs(6, [1, 0, 1, 1, 0, 1])
+    torch.manual_seed(0)
+    fp32 = MultimodalTrunk(obs, KEYS, encoder_dim=32, rnn_hidden_dim=16)
+    torch.manual_seed(0)
+    bf16 = MultimodalTrunk(obs, KEYS, encoder_dim=32, rnn_hidden_dim=16, encoder_precision="bf16")
+    with torch.no_grad():
+        a, b = fp32.encode(obs.to_dict()), bf16.encode(obs.to_dict())
+    assert b.dtype == torch.float32 and not torch.equal(a, b), "bf16 must actually run in bf16"
+    assert torch.allclose(a, b, rtol=0.05, atol=0.05 * float(a.abs().max()))
+    with pytest.raises(ValueError, match="encoder_precision"):
+        MultimodalTrunk(obs, KEYS, encoder_precision="fp16")

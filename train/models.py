@@ -85,9 +85,18 @@ class MultimodalTrunk(nn.Module):
         audio_key: str = "spectrogram",
         gate_key: str = "depth_on",
         depth_max: float = 10.0,
+        encoder_precision: str = "fp32",
     ) -> None:
-        """Build encoders for the observation groups ``groups`` of ``obs`` (a (num_envs, ...) TensorDict)."""
+        """Build encoders for the observation groups ``groups`` of ``obs`` (a (num_envs, ...) TensorDict).
+
+        ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
+        float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
+        encoders' forward + backward ran 1.5x (spectrogram) and 1.8x (128^2 depth) faster.
+        """
         super().__init__()
+        if encoder_precision not in ("fp32", "bf16"):
+            raise ValueError(f"encoder_precision must be 'fp32' or 'bf16', got {encoder_precision!r}")
+        self.bf16 = encoder_precision == "bf16"
         self.groups = list(groups)
         self.depth_key, self.gate_key, self.depth_scale = depth_key, gate_key, 1.0 / depth_max
         self.image_keys: list[str] = []
@@ -127,6 +136,10 @@ class MultimodalTrunk(nn.Module):
     def _needed_keys(self) -> list[str]:
         return self.groups + ([self.gate_key] if self.gated and self.gate_key not in self.groups else [])
 
+    def _encoder(self, key: str, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+            return self.encoders[key](x).float()
+
     def encode(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Features (B, feature_dim) of a flat batch; the depth CNN runs only on the frames whose depth is on."""
         parts = []
@@ -138,10 +151,10 @@ class MultimodalTrunk(nn.Module):
                     on_idx = (obs[self.gate_key].reshape(-1) > 0.5).nonzero().squeeze(1)
                     emb = self.no_depth.expand(x.shape[0], -1)
                     if on_idx.numel() > 0:
-                        emb = emb.index_copy(0, on_idx, self.encoders[key](x.index_select(0, on_idx)))
+                        emb = emb.index_copy(0, on_idx, self._encoder(key, x.index_select(0, on_idx)))
                     parts.append(emb)
                     continue
-            parts.append(self.encoders[key](x))
+            parts.append(self._encoder(key, x))
         parts.extend(obs[key] for key in self.vector_keys)
         return torch.cat(parts, dim=-1)
 
@@ -284,6 +297,7 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         rnn_hidden_dim: int = 512,
         rnn_num_layers: int = 1,
         depth_max: float = 10.0,
+        encoder_precision: str = "fp32",
         distribution_cfg: dict | None = None,
         cnns: nn.Module | None = None,
     ) -> None:
@@ -296,7 +310,8 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
             )
         self.obs_groups = list(obs_groups[obs_set])
         self.trunk = MultimodalTrunk(
-            obs, self.obs_groups, encoder_dim, rnn_type, rnn_hidden_dim, rnn_num_layers, depth_max=depth_max
+            obs, self.obs_groups, encoder_dim, rnn_type, rnn_hidden_dim, rnn_num_layers, depth_max=depth_max,
+            encoder_precision=encoder_precision,
         )
         if distribution_cfg is not None:
             dist_class, dist_cfg = resolve_class(distribution_cfg)

@@ -29,7 +29,7 @@ from multiprocessing import shared_memory
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from mjav.envs.worker import SuiteEnvFactory, worker_main
+from mjav.envs.worker import SuiteEnvFactory, one_thread_per_worker, worker_main
 from mjav.errors import InvalidActionError, MjavError
 
 EnvFactory = Callable[[int, int], dm_env.Environment]
@@ -275,10 +275,7 @@ def _context(start_method: str | None, factory: EnvFactory) -> mp.context.BaseCo
     if start_method == "fork":
         raise ValueError("start_method 'fork' is unsafe with torch/OpenGL in the trainer; use 'forkserver' or 'spawn'")
     ctx = mp.get_context(start_method)
-    # one BLAS/OpenMP thread per worker: N workers on N cores, each spreading small matrix products
-    # over every core, measured 10-100x slower products (set before the first worker imports numpy)
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    one_thread_per_worker()
     if start_method == "forkserver":
         # Every forked child re-runs the trainer's main module; Python 3.11's forkserver ignores a '__main__'
         # preload, so preload the heavy libraries the trainer already holds (else each worker spends seconds

@@ -16,6 +16,22 @@ import dm_env
 import numpy as np
 
 
+WORKER_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_thread_per_worker() -> None:
+    """Ask the BLAS/OpenMP libraries of worker processes started from now on for one thread each.
+
+    N workers on N cores, each spreading small matrix products over every core, measured 10-100x
+    slower products. Call before the first worker starts (it imports numpy); a variable the user
+    has set is kept.
+    """
+    import os
+
+    for var in WORKER_THREAD_VARS:
+        os.environ.setdefault(var, "1")
+
+
 @dataclass(frozen=True)
 class SuiteEnvFactory:
     """Picklable factory of ``mjav.suite`` environments; env ``i`` gets scene ``scenes[i % len(scenes)]``."""

@@ -8,9 +8,14 @@ work stays in numpy, which is faster than torch's for these small arrays.
 
 MKL is slow on lengths with a large power of two on one thread (32768 points: 1.2 ms, 25600:
 0.9 ms, 32000: 0.17 ms), so :func:`fast_length` picks 5-smooth lengths with at most 2^9.
+
+torch's FFTs use its intra-op threads. In a child process (an env worker of ``MjavVecEnv``, of
+``mjav.bench`` or of any other vectorizer: one per core) torch is set to one thread before the first
+transform: two workers with two OpenMP threads each made the spectrogram 23 ms instead of 1 ms.
 """
 from __future__ import annotations
 
+import multiprocessing as mp
 from functools import lru_cache
 
 import numpy as np
@@ -39,18 +44,32 @@ def fast_length(n: int) -> int:
     return best
 
 
+_threads_checked = False
+
+
+def _single_threaded_in_workers() -> None:
+    global _threads_checked
+    if not _threads_checked:
+        if mp.parent_process() is not None and torch.get_num_threads() > 1:
+            torch.set_num_threads(1)
+        _threads_checked = True
+
+
 def fft(x: np.ndarray) -> np.ndarray:
     """Complex FFT over the last axis (complex64 in, complex64 out)."""
+    _single_threaded_in_workers()
     return torch.fft.fft(torch.from_numpy(np.ascontiguousarray(x))).numpy()
 
 
 def ifft(x: np.ndarray) -> np.ndarray:
     """Inverse complex FFT over the last axis (complex64 in, complex64 out)."""
+    _single_threaded_in_workers()
     return torch.fft.ifft(torch.from_numpy(np.ascontiguousarray(x))).numpy()
 
 
 def rfft(x: np.ndarray) -> np.ndarray:
     """Real FFT over the last axis (float32 in, complex64 out)."""
+    _single_threaded_in_workers()
     return torch.fft.rfft(torch.from_numpy(np.ascontiguousarray(x))).numpy()
 
 
@@ -62,6 +81,7 @@ def _window_tensor(key: bytes, length: int) -> torch.Tensor:
 def stft(x: np.ndarray, n_fft: int, hop: int, window: np.ndarray) -> np.ndarray:
     """Complex STFT (..., n_fft // 2 + 1, frames) of float32 signals (..., n), as librosa.stft(center=True):
     reflection padding by n_fft / 2, ``window`` (length <= n_fft) centred in each frame."""
+    _single_threaded_in_workers()
     win = _window_tensor(np.asarray(window, np.float32).tobytes(), len(window))
     return torch.stft(torch.from_numpy(x), n_fft, hop, len(window), win, center=True, pad_mode="reflect",
                       return_complex=True).numpy()
