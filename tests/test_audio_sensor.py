@@ -225,3 +225,20 @@ def test_observations_are_deterministic_and_cached_per_pair(room):
     assert a.pairs.pair(0, 0) is a.pairs.pair(0, 0)
     with pytest.raises(ValueError, match="max_pairs"):
         BinauralAudio(room, pair_cache=0)
+
+
+def test_fast_length_is_the_smallest_allowed_5_smooth_length() -> None:
+    from mjav.sensors.fft import MAX_TWOS, fast_length
+
+    def allowed(m: int) -> bool:
+        twos = (m & -m).bit_length() - 1
+        m >>= twos
+        for p in (3, 5):
+            while m % p == 0:
+                m //= p
+        return m == 1 and twos <= MAX_TWOS
+
+    for n in (1, 7, 1000, 16999, 24577, 31999):
+        m = fast_length(n)
+        assert m >= n and allowed(m) and not any(allowed(k) for k in range(n, m)), n
+    assert fast_length(31999) == 32000 and fast_length(24576) != 24576  # 2^13 * 3: slow in MKL

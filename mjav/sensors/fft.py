@@ -3,7 +3,7 @@
 torch's CPU FFT (Intel MKL in the x86 wheels, pocketfft elsewhere) was measured 3-4x faster than
 scipy's pocketfft on this 2-core machine for the two transforms an audio observation needs: a
 32000-point complex FFT 0.16 ms against 0.67 ms, and the STFT's (2, 104, 512) real FFT 0.11 ms
-against 0.37 ms; ``torch.stft`` frames, windows and transforms in one call. Arrays cross by ``torch.from_numpy`` / ``.numpy()`` without copies; elementwise
+against 0.37 ms (``torch.stft`` frames, windows and transforms in one call). Arrays cross by ``torch.from_numpy`` / ``.numpy()`` without copies; elementwise
 work stays in numpy, which is faster than torch's for these small arrays.
 
 MKL is slow on lengths with a large power of two on one thread (32768 points: 1.2 ms, 25600:
@@ -67,14 +67,8 @@ def ifft(x: np.ndarray) -> np.ndarray:
     return torch.fft.ifft(torch.from_numpy(np.ascontiguousarray(x))).numpy()
 
 
-def rfft(x: np.ndarray) -> np.ndarray:
-    """Real FFT over the last axis (float32 in, complex64 out)."""
-    _single_threaded_in_workers()
-    return torch.fft.rfft(torch.from_numpy(np.ascontiguousarray(x))).numpy()
-
-
 @lru_cache(maxsize=8)
-def _window_tensor(key: bytes, length: int) -> torch.Tensor:
+def _window_tensor(key: bytes) -> torch.Tensor:
     return torch.from_numpy(np.frombuffer(key, np.float32).copy())
 
 
@@ -82,6 +76,6 @@ def stft(x: np.ndarray, n_fft: int, hop: int, window: np.ndarray) -> np.ndarray:
     """Complex STFT (..., n_fft // 2 + 1, frames) of float32 signals (..., n), as librosa.stft(center=True):
     reflection padding by n_fft / 2, ``window`` (length <= n_fft) centred in each frame."""
     _single_threaded_in_workers()
-    win = _window_tensor(np.asarray(window, np.float32).tobytes(), len(window))
+    win = _window_tensor(np.asarray(window, np.float32).tobytes())
     return torch.stft(torch.from_numpy(x), n_fft, hop, len(window), win, center=True, pad_mode="reflect",
                       return_complex=True).numpy()
