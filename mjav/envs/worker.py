@@ -5,6 +5,7 @@ spectrogram sensor loads torch for its FFTs, :mod:`mjav.sensors.fft`).
 """
 from __future__ import annotations
 
+import os
 import signal
 import traceback
 from collections.abc import Callable
@@ -26,8 +27,6 @@ def one_thread_per_worker() -> None:
     slower products. Call before the first worker starts (it imports numpy); a variable the user
     has set is kept.
     """
-    import os
-
     for var in WORKER_THREAD_VARS:
         os.environ.setdefault(var, "1")
 
