@@ -114,3 +114,13 @@ def test_lagrangian_reward_is_reward_minus_lambda_energy() -> None:
     finally:
         plain.close()
         priced.close()
+
+
+def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
+    from train.config import ConfigError
+
+    cfg = build_config("pointgoal", "test", ["runner.algorithm.learning_rate=3e-4", "runner.algorithm.clip_param=0.2"])
+    assert cfg["runner"]["algorithm"]["learning_rate"] == 3e-4  # YAML 1.1 alone would give the string '3e-4'
+    assert cfg["runner"]["algorithm"]["clip_param"] == 0.2
+    with pytest.raises(ConfigError, match="learning_rate takes a number, got 'fast'"):
+        build_config("pointgoal", "test", ["runner.algorithm.learning_rate=fast"])

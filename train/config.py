@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +85,13 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     path = [p for p in key.strip().split(".") if p]
     if not path:
         raise ConfigError(f"override {text!r} has an empty key")
-    return path, yaml.safe_load(raw)
+    value = yaml.safe_load(raw)
+    if isinstance(value, str) and _NUMBER.match(value.strip()):
+        value = float(value)  # YAML 1.1 reads 3e-4 (no dot) as a string
+    return path, value
+
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
 
 
 def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
@@ -104,8 +111,15 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
         free = any(p in ("task_kwargs", "environment_kwargs", "constraint", "obs_groups") for p in path[:-1])
         if path[-1] not in node and not free:
             raise ConfigError(f"override {text!r}: unknown key {'.'.join(path)!r}")
+        current = node.get(path[-1])
+        if _is_number(current) and not _is_number(value) and value is not None:
+            raise ConfigError(f"override {text!r}: {'.'.join(path)} takes a number, got {value!r}")
         node[path[-1]] = value
     return cfg
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def build_config(agent: str, budget: str = "full", overrides: list[str] | None = None) -> dict:
