@@ -3,8 +3,9 @@
 torch's CPU FFT (Intel MKL in the x86 wheels, pocketfft elsewhere) was measured 3-4x faster than
 scipy's pocketfft on this 2-core machine for the two transforms an audio observation needs: a
 32000-point complex FFT 0.16 ms against 0.67 ms, and the STFT's (2, 104, 512) real FFT 0.11 ms
-against 0.37 ms (``torch.stft`` frames, windows and transforms in one call). Arrays cross by ``torch.from_numpy`` / ``.numpy()`` without copies; elementwise
-work stays in numpy, which is faster than torch's for these small arrays.
+against 0.37 ms (``torch.stft`` frames, windows and transforms in one call). Arrays cross by
+``torch.from_numpy`` / ``.numpy()`` without copies; elementwise work stays in numpy, which is
+faster than torch's for these small arrays.
 
 MKL is slow on lengths with a large power of two on one thread (32768 points: 1.2 ms, 25600:
 0.9 ms, 32000: 0.17 ms), so :func:`fast_length` picks 5-smooth lengths with at most 2^9.
