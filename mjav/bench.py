@@ -70,10 +70,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--repeats", type=int, default=1, help="repeat each measurement; the median is shown")
     parser.add_argument("--depth-period", type=int, default=5)
+    parser.add_argument("--heading-bin", type=float, default=None, help="audio heading bin in degrees (task default 2)")
+    parser.add_argument("--table", default="off", choices=["off", "auto", "bake"],
+                        help="spectrogram table: off (render; default), auto (use if baked), bake (bake first)")
     args = parser.parse_args(argv)
     print(f"{'task':28s} {'workers':>7s} {'steps/s':>9s}  ms per step (per worker)")
     for task in args.task:
         kw = {"scene": args.scene}
+        if task.startswith("audio"):
+            kw["spectrogram_table"] = args.table
+            if args.heading_bin is not None:
+                kw["heading_bin_deg"] = args.heading_bin
+            if args.table == "bake":  # here, once, not in each worker
+                from mjav.suite.audio import prepare_audio
+
+                prepare_audio([args.scene], table={"heading_bin_deg": kw.get("heading_bin_deg", 2.0)})
         if task == "audiopointgoal_sparse":
             kw["depth_period"] = args.depth_period
         for n in args.workers:

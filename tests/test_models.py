@@ -234,3 +234,21 @@ def test_bf16_encoders_give_float32_features_close_to_fp32() -> None:
     assert torch.allclose(a, b, rtol=0.05, atol=0.05 * float(a.abs().max()))
     with pytest.raises(ValueError, match="encoder_precision"):
         MultimodalTrunk(obs, KEYS, encoder_precision="fp16")
+
+
+def test_polar_pointgoal_encoding_feeds_distance_and_bearing() -> None:
+    from train.models import polar
+
+    goals = torch.tensor([[3.0, 4.0], [0.0, -2.0], [0.0, 0.0]])
+    expected = torch.tensor([[5.0, 0.6, 0.8], [2.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    assert torch.allclose(polar(goals), expected)
+    obs = make_obs(3)
+    obs["pointgoal"] = goals
+    identity = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8)
+    trunk = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8, pointgoal_encoding="polar")
+    assert trunk.feature_dim == identity.feature_dim + 1
+    with torch.no_grad():
+        feats = trunk.encode(obs.to_dict())
+    assert torch.allclose(feats[:, -4:-1], expected)  # vector groups in order: pointgoal (polar), depth_on
+    with pytest.raises(ValueError, match="pointgoal_encoding"):
+        MultimodalTrunk(obs, KEYS, pointgoal_encoding="log")

@@ -52,6 +52,7 @@ BASE: dict[str, Any] = {
         "actor": {
             "class_name": "train.models:MultimodalRecurrentPolicy", "encoder_dim": 512, "rnn_type": "gru",
             "rnn_hidden_dim": 512, "rnn_num_layers": 1, "depth_max": 10.0, "encoder_precision": "fp32",
+            "pointgoal_encoding": "identity",
             "distribution_cfg": {"class_name": "train.distributions:CategoricalDistribution", "initial_probs": None},
         },
         "critic": {"class_name": "train.models:SharedTrunkCritic"},

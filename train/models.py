@@ -60,6 +60,14 @@ def conv_stack(name: str, in_shape: tuple[int, int, int], layout: tuple, out_dim
     return nn.Sequential(*layers).to(memory_format=torch.channels_last)
 
 
+def polar(goal: torch.Tensor) -> torch.Tensor:
+    """(..., 2) goal vectors (forward, left) -> (..., 3) (distance, cos bearing, sin bearing); a goal
+    at the robot's centre reads bearing 0."""
+    distance = goal.norm(dim=-1, keepdim=True)
+    unit = torch.where(distance > 1e-6, goal / distance.clamp_min(1e-6), goal.new_tensor([1.0, 0.0]))
+    return torch.cat([distance, unit], dim=-1)
+
+
 def _map_state(state: HiddenState, fn) -> HiddenState:
     """Apply ``fn`` to a GRU state or to both tensors of an LSTM state."""
     return tuple(fn(h) for h in state) if isinstance(state, tuple) else fn(state)
@@ -86,8 +94,14 @@ class MultimodalTrunk(nn.Module):
         gate_key: str = "depth_on",
         depth_max: float = 10.0,
         encoder_precision: str = "fp32",
+        pointgoal_encoding: str = "identity",
+        pointgoal_key: str = "pointgoal",
     ) -> None:
         """Build encoders for the observation groups ``groups`` of ``obs`` (a (num_envs, ...) TensorDict).
+
+        ``pointgoal_encoding="polar"`` feeds the GPS+compass reading (forward, left) as (distance,
+        cos bearing, sin bearing), as Habitat's PointNav baselines do: turning is then the sign of one
+        input and stopping a threshold on another, where the raw vector needs a ratio and a norm.
 
         ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
         float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
@@ -96,6 +110,9 @@ class MultimodalTrunk(nn.Module):
         super().__init__()
         if encoder_precision not in ("fp32", "bf16"):
             raise ValueError(f"encoder_precision must be 'fp32' or 'bf16', got {encoder_precision!r}")
+        if pointgoal_encoding not in ("identity", "polar"):
+            raise ValueError(f"pointgoal_encoding must be 'identity' or 'polar', got {pointgoal_encoding!r}")
+        self.polar_key = pointgoal_key if pointgoal_encoding == "polar" else None
         self.bf16 = encoder_precision == "bf16"
         self.groups = list(groups)
         self.depth_key, self.gate_key, self.depth_scale = depth_key, gate_key, 1.0 / depth_max
@@ -111,8 +128,10 @@ class MultimodalTrunk(nn.Module):
                 small = min(shape[1:]) < 30
                 self.encoders[key] = conv_stack(key, shape, AUDIO_LAYOUT_SMALL if small else AUDIO_LAYOUT_LARGE, encoder_dim)
             elif len(shape) == 1:
+                if key == self.polar_key and shape != (2,):
+                    raise ValueError(f"pointgoal_encoding='polar' needs a (2,) '{key}' observation, got {shape}")
                 self.vector_keys.append(key)
-                feature_dim += shape[0]
+                feature_dim += 3 if key == self.polar_key else shape[0]
                 continue
             else:
                 raise ValueError(
@@ -155,7 +174,7 @@ class MultimodalTrunk(nn.Module):
                     parts.append(emb)
                     continue
             parts.append(self._encoder(key, x))
-        parts.extend(obs[key] for key in self.vector_keys)
+        parts.extend(polar(obs[key]) if key == self.polar_key else obs[key] for key in self.vector_keys)
         return torch.cat(parts, dim=-1)
 
     def _run_segments(self, x: torch.Tensor, starts: torch.Tensor, start_state) -> torch.Tensor:
@@ -298,6 +317,7 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         rnn_num_layers: int = 1,
         depth_max: float = 10.0,
         encoder_precision: str = "fp32",
+        pointgoal_encoding: str = "identity",
         distribution_cfg: dict | None = None,
         cnns: nn.Module | None = None,
     ) -> None:
@@ -311,7 +331,7 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         self.obs_groups = list(obs_groups[obs_set])
         self.trunk = MultimodalTrunk(
             obs, self.obs_groups, encoder_dim, rnn_type, rnn_hidden_dim, rnn_num_layers, depth_max=depth_max,
-            encoder_precision=encoder_precision,
+            encoder_precision=encoder_precision, pointgoal_encoding=pointgoal_encoding,
         )
         if distribution_cfg is not None:
             dist_class, dist_cfg = resolve_class(distribution_cfg)

@@ -54,9 +54,14 @@ def prepare_scenes(cfg: dict, split: str) -> None:
         return
     from mjav.scenes.catalog import scene_names
 
-    kw = e["task_kwargs"] or {}
-    prepare_audio(e["scenes"] or scene_names(split), spacing=kw.get("receiver_spacing", 0.5),
-                  num_goals=kw.get("num_goals", 48))
+    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
+
+    kw = {**COMMON_DEFAULTS, **(e["task_kwargs"] or {})}
+    table = None
+    if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
+        table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}
+    prepare_audio(e["scenes"] or scene_names(split), spacing=kw["receiver_spacing"], num_goals=kw["num_goals"],
+                  table=table)
 
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,

@@ -231,10 +231,28 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--scene", required=True, nargs="+", help="catalog scene name(s) or scene folder(s)")
     ap.add_argument("--spacing", type=float, default=0.5, help="receiver lattice spacing in metres")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--spectrograms", action="store_true",
+                    help="also bake the scene's spectrogram table (every observation; see mjav.sensors.spectrogram_table)")
+    ap.add_argument("--sound", nargs="+", default=["telephone"], help="sounds of the tables (default telephone)")
+    ap.add_argument("--heading-bin", type=float, default=2.0,
+                    help="heading bin of the tables in degrees, as the task's heading_bin_deg (default 2; 10 is 5x smaller)")
+    ap.add_argument("--head", default="spherical", help="head model of the tables: spherical, kemar or none")
+    ap.add_argument("--audio-seed", type=int, default=0, help="tail-noise seed of the tables (task audio_seed)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from mjav.scenes.catalog import load_scene
 
+    if args.spectrograms:
+        from mjav.suite.audio import prepare_audio
+
+        for name in args.scene:
+            for sound in args.sound:
+                t0 = time.perf_counter()
+                table = {"sound": sound, "head": args.head, "heading_bin_deg": args.heading_bin, "seed": args.audio_seed}
+                (tab,) = prepare_audio([name], spacing=args.spacing, table=table, num_workers=args.workers)
+                print(f"{name} / {sound}: spectrogram table {tab.data.shape} in {time.perf_counter() - t0:.1f} s, "
+                      f"{tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
+        return
     for name in args.scene:
         scene = load_scene(name)
         src, rec = scene_points(scene, args.spacing)

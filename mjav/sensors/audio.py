@@ -7,7 +7,8 @@ librosa.stft with center=True) is mean-pooled over 4 x 4 blocks (zero-padded at 
 skimage.measure.block_reduce does) and passed through log1p: a (65, 26, 2) float32 array, channel 0
 the left ear. The RIR is that of the bake's receiver nearest to the robot, for the heading rounded
 to ``heading_bin_deg``; observations are LRU-cached per (source, receiver, heading bin), since the
-robot revisits them. They are rendered by :class:`mjav.sensors.audio_cache.PairRenderer` (per-pair
+robot revisits them, or read from a baked table of all of them (:mod:`mjav.sensors.spectrogram_table`).
+They are rendered by :class:`mjav.sensors.audio_cache.PairRenderer` (per-pair
 terms cached, float32); :meth:`BinauralAudio.rir` and :meth:`BinauralAudio.reference_waveform` give
 the reference renderer's result, which a test holds the observations to.
 """
@@ -62,26 +63,29 @@ def _window() -> np.ndarray:
 
 
 def spectrogram(binaural: np.ndarray) -> np.ndarray:
-    """SoundSpaces spectrogram (65, 26, 2) float32 of a (2, 16000) waveform."""
+    """SoundSpaces spectrogram (65, 26, 2) float32 of a (2, 16000) waveform; (..., 2, 16000) gives (..., 65, 26, 2)."""
     x = np.asarray(binaural)
-    if x.shape != (2, SAMPLE_RATE):
+    if x.shape[-2:] != (2, SAMPLE_RATE):
         raise ValueError(f"spectrogram: expected a (2, {SAMPLE_RATE}) binaural waveform, got {x.shape}")
+    lead = x.shape[:-2]
     # torch.stft (MKL) is librosa.stft(center=True): frames centred on multiples of the hop, reflection
     # padding by n_fft / 2, the 400-sample window centred in the 512-sample frame; float32 throughout
     # (relative error ~1e-6; a test checks the definition). The magnitude and pooling stay in numpy,
     # faster than torch's elementwise ops on arrays this small.
-    mag = np.abs(fast_fft.stft(np.ascontiguousarray(x, np.float32), N_FFT, HOP, _window()))  # (2, 257, 101)
+    flat = np.ascontiguousarray(x, np.float32).reshape(-1, SAMPLE_RATE)
+    mag = np.abs(fast_fft.stft(flat, N_FFT, HOP, _window()))  # (2 n, 257, 101)
     # 4 x 4 mean pooling, zero-padded at the ends (skimage block_reduce), as adds of strided slices
     # (several times faster than .mean(axis=(2, 4)) here)
-    f, t = mag.shape[1:]
-    q = np.zeros((2, -(-f // 4) * 4, -(-t // 4) * 4), np.float32)
+    c, f, t = mag.shape
+    q = np.zeros((c, -(-f // 4) * 4, -(-t // 4) * 4), np.float32)
     q[:, :f, :t] = mag
-    q = q.reshape(2, -1, 4, q.shape[2])
-    q = q[:, :, 0] + q[:, :, 1] + q[:, :, 2] + q[:, :, 3]  # (2, 65, 104)
-    q = q.reshape(2, q.shape[1], -1, 4)
-    q = q[..., 0] + q[..., 1] + q[..., 2] + q[..., 3]  # (2, 65, 26)
+    q = q.reshape(c, -1, 4, q.shape[2])
+    q = q[:, :, 0] + q[:, :, 1] + q[:, :, 2] + q[:, :, 3]  # (2 n, 65, 104)
+    q = q.reshape(c, q.shape[1], -1, 4)
+    q = q[..., 0] + q[..., 1] + q[..., 2] + q[..., 3]  # (2 n, 65, 26)
     q *= np.float32(1 / 16)
-    return np.log1p(q, out=q).transpose(1, 2, 0).copy()
+    q = np.log1p(q, out=q).reshape(*lead, 2, *q.shape[1:])
+    return np.moveaxis(q, -3, -1).copy()
 
 
 class BinauralAudio:
@@ -94,7 +98,10 @@ class BinauralAudio:
             raise ValueError(f"BinauralAudio: heading_bin_deg must be > 0, got {heading_bin_deg}")
         self.bake = bake
         self.head = make_head(head)
+        self.seed = int(seed)
         self.sound, self.sound_key = self._sound(sound)
+        #: a baked table of this sound's observations (:mod:`mjav.sensors.spectrogram_table`), or None
+        self.table = None
         self.heading_bin = np.deg2rad(heading_bin_deg)
         self.n_bins = max(1, int(round(360.0 / heading_bin_deg)))
         self.renderer = BinauralRenderer(bake.bands, SAMPLE_RATE, self.head, max_length=SAMPLE_RATE, seed=seed,
@@ -118,8 +125,10 @@ class BinauralAudio:
         return out, "array:" + content_hash(out)
 
     def set_sound(self, sound: str | np.ndarray) -> None:
-        """Switch the source sound; cached observations of other sounds stay (keys include the sound)."""
+        """Switch the source sound; cached observations of other sounds stay (keys include the sound).
+        A table in use is dropped (it holds one sound): set ``table`` again for the new one."""
         self.sound, self.sound_key = self._sound(sound)
+        self.table = None
 
     # ------------------------------------------------------------------ keys and rendering
     def key(self, source_index: int, position_xy, heading_rad: float) -> tuple[str, int, int, int]:
@@ -179,6 +188,10 @@ class BinauralAudio:
     def spectrogram(self, source_index: int, position_xy, heading_rad: float) -> np.ndarray:
         """(65, 26, 2) float32 SoundSpaces spectrogram (read-only; copy to modify)."""
         key = self.key(source_index, position_xy, heading_rad)
+        if self.table is not None:
+            obs = self.table.get(*key[1:])
+            if obs is not None:  # None: that source's block of the table is corrupt
+                return obs
         return self._get(self._spec, key, lambda: spectrogram(self._render_wave(key)), self.cache_size)
 
     def loudness(self, source_index: int, position_xy, heading_rad: float) -> np.ndarray:

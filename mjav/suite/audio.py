@@ -29,25 +29,45 @@ def scene_acoustics(bundle, spacing: float = 0.5, params: AcousticParams | None 
     return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=workers)
 
 
+#: spectrogram_table options: use a baked table if there is one, bake it when missing, never use one
+TABLE_MODES = ("auto", "bake", "off")
+
+
 class SpectrogramSensor:
     """Binaural spectrogram (65, 26, 2) — or the raw waveform (2, 16000) — at the robot's pose."""
 
     def __init__(self, physics, sound: str = "telephone", output: str = "spectrogram", spacing: float = 0.5,
-                 heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0) -> None:
+                 heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0, table: str = "auto") -> None:
         if output not in ("spectrogram", "waveform"):
             raise ValueError(f"audio_output must be 'spectrogram' or 'waveform', got {output!r}")
+        if table not in TABLE_MODES:
+            raise ValueError(f"spectrogram_table must be one of {TABLE_MODES}, got {table!r}")
         self.name = "spectrogram"
         self.output = output
+        self.table_mode = table
         self.audio = BinauralAudio(scene_acoustics(physics.bundle, spacing), sound, head=head,
                                    heading_bin_deg=heading_bin_deg, seed=seed)
         self._sound = sound
+        self._tables: dict[str, object] = {}  # sound key -> its table or None
+        self._attach_table()
         self.source = 0
+
+    def _attach_table(self) -> None:
+        if self.output != "spectrogram" or self.table_mode == "off":
+            return
+        key = self.audio.sound_key
+        if key not in self._tables:
+            from mjav.sensors.spectrogram_table import spectrogram_table
+
+            self._tables[key] = spectrogram_table(self.audio, build=self.table_mode == "bake", progress=False)
+        self.audio.table = self._tables[key]
 
     def set_episode(self, episode) -> None:
         self.source = int(episode.goal_index)
         if episode.sound != self._sound:
             self.audio.set_sound(episode.sound)
             self._sound = episode.sound
+            self._attach_table()
 
     def observation_spec(self) -> dm_env.specs.Array:
         shape = (65, 26, 2) if self.output == "spectrogram" else (2, 16000)
@@ -65,16 +85,28 @@ def spectrogram_factory(kw: dict) -> Callable:
 
     def make(physics) -> SpectrogramSensor:
         return SpectrogramSensor(physics, kw["sound"], kw["audio_output"], kw["receiver_spacing"],
-                                 kw["heading_bin_deg"], kw["head"], kw["seed"])
+                                 kw["heading_bin_deg"], kw["head"], kw["audio_seed"], kw["spectrogram_table"])
 
     return make
 
 
-def prepare_audio(scenes, progress: bool = True, spacing: float = 0.5, num_goals: int = 48) -> None:
-    """Bake every scene's acoustics ahead (catalog names, folders or Scenes)."""
+def prepare_audio(scenes, progress: bool = True, spacing: float = 0.5, num_goals: int = 48,
+                  table: dict | None = None, num_workers: int = 2) -> list:
+    """Bake every scene's acoustics ahead (catalog names, folders or Scenes); with ``table``
+    (``sound``, ``head``, ``heading_bin_deg``, ``seed``) also its spectrogram table, verified in full
+    (rebuilt if corrupt). Returns the tables (empty without ``table``)."""
     from mjav.scenes.episodes import EpisodeParams
+    from mjav.sensors.spectrogram_table import spectrogram_table
     from mjav.suite.physics import scene_bundle
 
+    tables = []
     for ref in scenes:
-        scene_acoustics(scene_bundle(ref, episode_params=EpisodeParams(num_goals=num_goals)), spacing,
-                        progress=progress)
+        acoustics = scene_acoustics(scene_bundle(ref, episode_params=EpisodeParams(num_goals=num_goals)), spacing,
+                                    progress=progress)
+        if table is not None:
+            audio = BinauralAudio(acoustics, table.get("sound", "telephone"), head=table.get("head", "spherical"),
+                                  heading_bin_deg=table.get("heading_bin_deg", 2.0), seed=table.get("seed", 0),
+                                  cache_size=1)
+            tables.append(spectrogram_table(audio, build=True, verify="full", num_workers=num_workers,
+                                            progress=progress))
+    return tables

@@ -27,6 +27,9 @@ COMMON_DEFAULTS: dict[str, Any] = dict(
     energy_reward_scale=0.0,
     # audio (ignored by tasks without audio)
     receiver_spacing=0.5, heading_bin_deg=2.0, head="spherical", audio_output="spectrogram",
+    # the late tail's noise seed: part of the room's rendering, the same for every env (so a baked
+    # spectrogram table serves them all); spectrogram_table: "auto" | "bake" | "off"
+    audio_seed=0, spectrogram_table="auto",
 )
 #: task kwargs of the gated tasks
 GATED_DEFAULTS: dict[str, Any] = dict(depth_period=1, depth_penalty=-0.3, first_depth_on=True)

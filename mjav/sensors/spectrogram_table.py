@@ -1,0 +1,240 @@
+"""Spectrogram tables: every observation of a scene and sound baked ahead, read at lookup cost.
+
+An observation depends only on (sound, source, receiver, heading bin), and :class:`BinauralAudio`
+caches the ones it meets. But a trajectory mostly meets new ones (a geodesic oracle misses 58-88%
+of its steps: every forward step reaches a new receiver, every turn a new heading bin), so a
+rendered observation still costs ~1-1.5 ms per step on average. A table holds all S x R x bins
+observations of one scene and sound, float16, in one ``.npy`` file of the cache; it is opened
+memory-mapped, so the env workers on one machine share it through the page cache, and an
+observation costs a lookup and a float16 -> float32 conversion.
+
+Sizes at 10 degree bins (36; 6.76 kB per observation): room_0 (48 x 67) 0.78 GB, apartment_0
+(48 x 216) 2.5 GB; 2 degree bins are 5x that. Tables are opt-in: ``mjav-bake --scene NAME
+--spectrograms --heading-bin 10``, or the task option ``spectrogram_table="bake"``.
+
+Files: ``<scene>-<key>.npy`` (S, R, bins, 65, 26, 2) float16 and ``<scene>-<key>.json`` beside it
+(written last: a table without its JSON is incomplete) with the shape and a CRC-32 per source. The
+key hashes the acoustic bake, the sound's samples, the head, the bins, the tail-noise seed and
+TABLE_VERSION. Opening in a main process verifies every source (a corrupt table is rebuilt with a
+warning); an env worker verifies a source the first time it reads it and, if it fails, renders that
+source's observations instead, with a warning that says how to rebuild.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import logging
+import multiprocessing as mp
+import re
+import time
+import warnings
+import zlib
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from mjav.cache import atomic_file, atomic_write_bytes, content_hash
+from mjav.paths import cache_dir
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mjav.sensors.audio import BinauralAudio
+
+log = logging.getLogger(__name__)
+
+TABLE_VERSION = 1
+TABLE_DTYPE = np.float16
+OBS_SHAPE = (65, 26, 2)
+
+
+def head_signature(head: Any) -> Any:
+    """What a head model's output depends on, for the table key."""
+    if dataclasses.is_dataclass(head):
+        return [type(head).__name__, dataclasses.asdict(head)]
+    if hasattr(head, "hrir"):  # measured: the data itself
+        return [type(head).__name__, content_hash(head.hrir, head.ear_delay, head.directions)]
+    return type(head).__name__
+
+
+def table_key(audio: BinauralAudio) -> str:
+    """Content hash of everything a table's observations depend on."""
+    return content_hash(audio.bake.meta["key"], audio.sound, head_signature(audio.head), audio.n_bins,
+                        audio.seed, TABLE_VERSION)
+
+
+def table_path(audio: BinauralAudio) -> Path:
+    """Where the table of ``audio``'s bake, sound, head, bins and seed lives in the cache."""
+    scene = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(audio.bake.meta.get("scene", "scene")))[:60]
+    return cache_dir("spectrograms") / f"{scene}-{table_key(audio)}.npy"
+
+
+class SpectrogramTable:
+    """A baked table, memory-mapped; :meth:`get` returns an observation or None for a corrupt source."""
+
+    def __init__(self, path: Path, data: np.ndarray, crc: list[int]) -> None:
+        self.path = Path(path)
+        self.data = data
+        self._crc = crc
+        self._state = np.zeros(data.shape[0], np.int8)  # 0 unchecked, 1 good, -1 corrupt
+
+    @classmethod
+    def open(cls, path: Path, shape: tuple[int, ...], verify: str = "lazy") -> SpectrogramTable | None:
+        """The table at ``path`` if it is complete and has ``shape``; None if absent or incomplete.
+
+        Raises CacheCorruptError (with the path) if it exists but cannot be read, or if ``verify="full"``
+        finds a source that fails its checksum.
+        """
+        from mjav.errors import CacheCorruptError
+
+        meta_path = path.with_suffix(".json")
+        if not meta_path.exists() or not path.exists():
+            return None
+        try:
+            meta = json.loads(meta_path.read_text())
+            data = np.load(path, mmap_mode="r", allow_pickle=False)
+        except (OSError, ValueError, json.JSONDecodeError) as exc:
+            raise CacheCorruptError(f"spectrogram table {path} is unreadable ({exc.__class__.__name__}: {exc})") from exc
+        if tuple(data.shape) != tuple(shape) or data.dtype != TABLE_DTYPE or tuple(meta.get("shape", ())) != tuple(shape) \
+                or len(meta.get("crc32", ())) != shape[0]:
+            raise CacheCorruptError(f"spectrogram table {path} has shape {data.shape} {data.dtype}, expected {tuple(shape)} "
+                                    f"{np.dtype(TABLE_DTYPE)}")
+        table = cls(path, data, [int(c) for c in meta["crc32"]])
+        if verify == "full":
+            bad = [s for s in range(shape[0]) if not table._check(s, warn=False)]
+            if bad:
+                raise CacheCorruptError(f"spectrogram table {path}: sources {bad[:5]}{'...' if len(bad) > 5 else ''} "
+                                        "fail their checksums")
+        return table
+
+    def _check(self, source: int, warn: bool = True) -> bool:
+        if self._state[source] == 0:
+            good = zlib.crc32(np.ascontiguousarray(self.data[source])) == self._crc[source]
+            self._state[source] = 1 if good else -1
+            if not good and warn:
+                warnings.warn(f"spectrogram table {self.path}: source {source} fails its checksum (the file is "
+                              "corrupt); its observations are rendered instead. Delete the file or re-run "
+                              "`mjav-bake --spectrograms` to rebuild it", stacklevel=3)
+        return bool(self._state[source] == 1)
+
+    def get(self, source: int, receiver: int, heading_bin: int) -> np.ndarray | None:
+        """(65, 26, 2) float32 observation (read-only), or None if the source's block is corrupt."""
+        if not self._check(source):
+            return None
+        out = self.data[source, receiver, heading_bin].astype(np.float32)
+        out.flags.writeable = False
+        return out
+
+
+# ---------------------------------------------------------------------- baking
+@dataclasses.dataclass(frozen=True)
+class _AudioRecipe:
+    """What a bake worker needs to rebuild the BinauralAudio (picklable)."""
+
+    bake_path: str
+    sound: Any  # a shipped sound's name or a float32 array
+    head: Any
+    heading_bin_deg: float
+    seed: int
+
+    @classmethod
+    def of(cls, audio: BinauralAudio) -> _AudioRecipe:
+        if audio.bake.path is None:
+            raise ValueError("spectrogram tables need a cached acoustic bake (bake(..., use_cache=True))")
+        sound = audio.sound_key if not audio.sound_key.startswith("array:") else np.asarray(audio.sound)
+        return cls(str(audio.bake.path), sound, audio.head, float(np.rad2deg(audio.heading_bin)), int(audio.seed))
+
+    def build(self) -> BinauralAudio:
+        from mjav.acoustics.response import AcousticBake
+        from mjav.cache import load_npz
+        from mjav.sensors.audio import BinauralAudio
+
+        bake = AcousticBake(load_npz(Path(self.bake_path)), Path(self.bake_path))
+        return BinauralAudio(bake, self.sound, head=self.head, heading_bin_deg=self.heading_bin_deg,
+                             seed=self.seed, cache_size=1)
+
+
+_worker: dict[str, Any] = {}
+
+
+def _init_worker(recipe: _AudioRecipe, path: str) -> None:
+    _worker["audio"] = recipe.build()
+    _worker["path"] = path
+
+
+def _bake_source(source: int) -> int:
+    """Fill the table's block of one source (all receivers x bins); return its CRC-32."""
+    from mjav.sensors.audio import spectrogram
+
+    audio: BinauralAudio = _worker["audio"]
+    data = np.load(_worker["path"], mmap_mode="r+")
+    headings = np.arange(audio.n_bins) * audio.heading_bin
+    for r in range(audio.bake.num_receivers):
+        waves = np.stack([audio.pairs.signal(audio.sound_key, audio.sound, source, r, h) for h in headings])
+        data[source, r] = spectrogram(waves).astype(TABLE_DTYPE)
+    data.flush()
+    crc = zlib.crc32(np.ascontiguousarray(data[source]))
+    del data
+    return crc
+
+
+def table_shape(audio: BinauralAudio) -> tuple[int, ...]:
+    """(S, R, bins, 65, 26, 2)."""
+    return (audio.bake.num_sources, audio.bake.num_receivers, audio.n_bins, *OBS_SHAPE)
+
+
+def bake_table(audio: BinauralAudio, num_workers: int = 2, progress: bool = True) -> SpectrogramTable:
+    """Render every observation of ``audio`` into its table file (over ``num_workers`` processes)."""
+    path = table_path(audio)
+    shape = table_shape(audio)
+    recipe = _AudioRecipe.of(audio)
+    t0 = time.perf_counter()
+    with atomic_file(path) as tmp:
+        np.lib.format.open_memmap(tmp, mode="w+", dtype=TABLE_DTYPE, shape=shape).flush()
+        bar = tqdm(total=shape[0], desc=f"spectrograms {path.name.split('-')[0]}", unit="source", disable=not progress)
+        try:
+            if num_workers <= 1 or mp.current_process().daemon:
+                _init_worker(recipe, tmp)
+                crc = []
+                for s in range(shape[0]):
+                    crc.append(_bake_source(s))
+                    bar.update()
+            else:
+                # spawn: torch's and embree's thread pools do not survive a fork
+                with cf.ProcessPoolExecutor(num_workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                            initargs=(recipe, tmp)) as pool:
+                    crc = []
+                    for c in pool.map(_bake_source, range(shape[0])):
+                        crc.append(c)
+                        bar.update()
+        finally:
+            bar.close()
+    meta = {"shape": list(shape), "crc32": crc, "key": table_key(audio), "version": TABLE_VERSION,
+            "scene": audio.bake.meta.get("scene"), "sound": audio.sound_key, "heading_bins": audio.n_bins,
+            "head": head_signature(audio.head), "seed": audio.seed, "bake": str(audio.bake.path),
+            "seconds": round(time.perf_counter() - t0, 1)}
+    atomic_write_bytes(path.with_suffix(".json"), json.dumps(meta, indent=1).encode())
+    log.info("baked spectrogram table %s: %s in %.1f s, %.2f GB", path, shape, meta["seconds"],
+             path.stat().st_size / 1e9)
+    return SpectrogramTable(path, np.load(path, mmap_mode="r"), crc)
+
+
+def spectrogram_table(audio: BinauralAudio, build: bool = False, verify: str = "lazy", num_workers: int = 2,
+                      progress: bool = True) -> SpectrogramTable | None:
+    """``audio``'s table from the cache; baked first when ``build`` and it is absent or corrupt.
+
+    Without ``build``, an absent table gives None and a corrupt one a warning and None (observations
+    are then rendered).
+    """
+    from mjav.errors import CacheCorruptError
+
+    path = table_path(audio)
+    try:
+        table = SpectrogramTable.open(path, table_shape(audio), verify=verify)
+    except CacheCorruptError as exc:
+        warnings.warn(f"{exc}; {'rebuilding it' if build else 'rendering observations instead'}", stacklevel=2)
+        table = None
+    if table is None and build:
+        table = bake_table(audio, num_workers=num_workers, progress=progress)
+    return table
