@@ -188,6 +188,20 @@ def test_config_validation_catches_silent_failures() -> None:
             build_config("pointgoal", "test", ["device=cuda"])
 
 
+@pytest.mark.parametrize("budget", ["full", "quick", "test"])
+def test_every_preset_builds_a_valid_config_and_model(budget: str) -> None:
+    from train.presets import AGENTS
+
+    for agent in AGENTS:
+        cfg = build_config(agent, budget)  # validation raises ConfigError on a setting that cannot work
+        actor = cfg["runner"]["actor"]
+        trunk = MultimodalTrunk(make_obs(2), KEYS, encoder_dim=8, rnn_hidden_dim=8,
+                                pointgoal_encoding=actor["pointgoal_encoding"])
+        assert trunk.feature_dim > 0
+    if budget == "quick":  # the main job: recurrent mini-batches hold whole envs
+        assert cfg["env"]["num_envs"] % cfg["runner"]["algorithm"]["num_mini_batches"] == 0
+
+
 def test_torchrun_without_cuda_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     if torch.cuda.is_available():
         pytest.skip("this machine has CUDA")

@@ -30,14 +30,17 @@ BUDGETS: dict[str, dict[str, Any]] = {
     "full": {"runner": {"max_iterations": 4000, "save_interval": 50}},
     # Learns something visible in <= 10 minutes on 2 CPU cores: one small scene, 64^2 depth, small nets,
     # and an easier curriculum (goals within 4 m geodesic, success within 0.5 m = one forward step);
-    # its evaluation uses the same settings for the trained and the random policy.
+    # its evaluation uses the same settings for the trained and the random policy. 32 envs x 32-step
+    # rollouts in 4 mini-batches (16 gradient steps per 1024 frames) and the polar GPS encoding took
+    # held-out success from 0-6% (4 envs, 1 mini-batch, raw GPS) to 21-62% over three seeds
+    # (docs/results/quick_pointgoal).
     "quick": {
-        "env": {"scenes": ["room_0"], "num_envs": 4, "num_workers": 2,
+        "env": {"scenes": ["room_0"], "num_envs": 32, "num_workers": 2,
                 "task_kwargs": {"depth_size": 64, "max_geodesic": 4.0, "success_distance": 0.5}},
         "runner": {
-            "num_steps_per_env": 128, "max_iterations": 150, "save_interval": 25, "log_interval": 5,
-            "algorithm": {"entropy_coef": 0.02, "learning_rate": 7e-4},
-            "actor": {"encoder_dim": 128, "rnn_hidden_dim": 128},
+            "num_steps_per_env": 32, "max_iterations": 130, "save_interval": 25, "log_interval": 5,
+            "algorithm": {"entropy_coef": 0.02, "learning_rate": 7e-4, "num_mini_batches": 4},
+            "actor": {"encoder_dim": 128, "rnn_hidden_dim": 128, "pointgoal_encoding": "polar"},
         },
         # Small updates on a busy 2-core machine: one thread (two OpenMP threads measured 5-15x slower).
         "threads": {"act": 1, "update": 1},

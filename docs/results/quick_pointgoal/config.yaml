@@ -13,14 +13,14 @@ env:
     max_geodesic: 4.0
     success_distance: 0.5
   environment_kwargs: null
-  num_envs: 4
+  num_envs: 32
   num_workers: 2
   start_method: null
   step_timeout: 300.0
   max_episode_length: 500
 runner:
-  num_steps_per_env: 128
-  max_iterations: 150
+  num_steps_per_env: 32
+  max_iterations: 130
   save_interval: 25
   log_interval: 5
   obs_groups: null
@@ -30,7 +30,7 @@ runner:
     class_name: train.storage:SegmentPPO
     share_cnn_encoders: true
     num_learning_epochs: 4
-    num_mini_batches: 1
+    num_mini_batches: 4
     clip_param: 0.1
     gamma: 0.99
     lam: 0.95
@@ -49,8 +49,11 @@ runner:
     rnn_hidden_dim: 128
     rnn_num_layers: 1
     depth_max: 10.0
+    encoder_precision: fp32
+    pointgoal_encoding: polar
     distribution_cfg:
       class_name: train.distributions:CategoricalDistribution
+      initial_probs: null
   critic:
     class_name: train.models:SharedTrunkCritic
 optimizer:
