@@ -146,10 +146,7 @@ def test_task_bakes_and_uses_its_table(two_rooms, cache):
 
     baked = episode("bake")
     assert len(list((cache / "spectrograms").glob("*.npy"))) == 1
-    rendered = episode("off")
-    for a, b in zip(baked, rendered):
+    for a, b in zip(baked, episode("off")):
         np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-3)
-    for a, b in zip(episode(False), rendered):  # `--set ...spectrogram_table=off`: YAML 1.1 reads false
-        assert np.array_equal(a, b)
     with pytest.raises(ValueError, match="spectrogram_table must be one of"):
         suite.load("apartment", "audiopointgoal_blind", {**kw, "spectrogram_table": "yes"}).reset()

@@ -124,3 +124,9 @@ def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
     assert cfg["runner"]["algorithm"]["clip_param"] == 0.2
     with pytest.raises(ConfigError, match="learning_rate takes a number, got 'fast'"):
         build_config("pointgoal", "test", ["runner.algorithm.learning_rate=fast"])
+    # YAML 1.1 would read off/on/yes/no as booleans: an option word stays a word, true/false stay booleans
+    cfg = build_config("audiopointgoal", "test", ["env.task_kwargs.spectrogram_table=off",
+                                                  "runner.check_for_nan=false"])
+    assert cfg["env"]["task_kwargs"]["spectrogram_table"] == "off"
+    assert cfg["runner"]["check_for_nan"] is False
+    assert build_config("pointgoal", "test", ["runner.check_for_nan=no"])["runner"]["check_for_nan"] is False

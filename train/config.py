@@ -86,6 +86,8 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     path = [p for p in key.strip().split(".") if p]
     if not path:
         raise ConfigError(f"override {text!r} has an empty key")
+    if raw.strip().lower() in _YAML11_BOOL_WORDS:
+        return path, raw.strip()  # YAML 1.1 reads off/on/yes/no as booleans: keep the word (e.g. "=off")
     value = yaml.safe_load(raw)
     if isinstance(value, str) and _NUMBER.match(value.strip()):
         value = float(value)  # YAML 1.1 reads 3e-4 (no dot) as a string
@@ -93,6 +95,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+$")
+_YAML11_BOOL_WORDS = {"on", "off", "yes", "no", "y", "n"}
 
 
 def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
@@ -113,6 +116,8 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
         if path[-1] not in node and not free:
             raise ConfigError(f"override {text!r}: unknown key {'.'.join(path)!r}")
         current = node.get(path[-1])
+        if isinstance(current, bool) and isinstance(value, str) and value.lower() in _YAML11_BOOL_WORDS:
+            value = value.lower() in ("on", "yes", "y")  # a boolean key: the YAML 1.1 words mean what they say
         if _is_number(current) and not _is_number(value) and value is not None:
             raise ConfigError(f"override {text!r}: {'.'.join(path)} takes a number, got {value!r}")
         node[path[-1]] = value

@@ -40,8 +40,6 @@ class SpectrogramSensor:
                  heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0, table: str = "auto") -> None:
         if output not in ("spectrogram", "waveform"):
             raise ValueError(f"audio_output must be 'spectrogram' or 'waveform', got {output!r}")
-        if table is False:  # YAML 1.1 reads a bare `off` as false
-            table = "off"
         if table not in TABLE_MODES:
             raise ValueError(f"spectrogram_table must be one of {TABLE_MODES}, got {table!r}")
         self.name = "spectrogram"
