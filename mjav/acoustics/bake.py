@@ -11,18 +11,15 @@ Command line: ``python -m mjav.acoustics.bake --scene NAME [--spacing 0.5]``.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import dataclasses
 import json
 import logging
-import multiprocessing as mp
 import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from mjav.acoustics.early import early_arrivals
 from mjav.acoustics.geometry import RayEngine
@@ -31,6 +28,7 @@ from mjav.acoustics.response import AcousticBake
 from mjav.acoustics.tracer import fit_late, neighbour_pool, trace_tail
 from mjav.cache import cached_arrays, content_hash
 from mjav.errors import MjavError
+from mjav.parallel import map_with_progress
 from mjav.paths import cache_dir
 from mjav.scenes.scene import Scene
 
@@ -159,26 +157,8 @@ def bake(scene: Scene, sources, receivers, params: AcousticParams | None = None,
 def _run(scene, table, src, rec, params, progress, num_workers) -> list[dict]:
     fields = ("name", "vertices", "faces", "face_materials", "materials", "face_colors", "floor_height")
     scene_arrays = {f: getattr(scene, f) for f in fields}
-    args = (scene_arrays, table, rec, params, src)
-    bar = tqdm(total=len(src), desc=f"acoustics {scene.name}", unit="source", disable=not progress)
-    try:
-        if num_workers <= 1 or len(src) == 1:
-            _init_worker(*args)
-            out = []
-            for i in range(len(src)):
-                out.append(_bake_source(i))
-                bar.update()
-            return out
-        # spawn: embree's thread pool does not survive a fork
-        ctx = mp.get_context("spawn")
-        with cf.ProcessPoolExecutor(num_workers, mp_context=ctx, initializer=_init_worker, initargs=args) as pool:
-            out = []
-            for res in pool.map(_bake_source, range(len(src))):
-                out.append(res)
-                bar.update()
-            return out
-    finally:
-        bar.close()
+    return map_with_progress(_bake_source, range(len(src)), _init_worker, (scene_arrays, table, rec, params, src),
+                             num_workers, desc=f"acoustics {scene.name}", unit="source", progress=progress)
 
 
 def _assemble(results: list[dict], src, rec, params: AcousticParams, table: MaterialTable, scene: Scene,

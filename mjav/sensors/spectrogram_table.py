@@ -21,11 +21,9 @@ source's observations instead, with a warning that says how to rebuild.
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import json
 import logging
-import multiprocessing as mp
 import re
 import time
 import warnings
@@ -34,9 +32,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from mjav.cache import atomic_file, atomic_write_bytes, content_hash
+from mjav.parallel import map_with_progress
 from mjav.paths import cache_dir
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -192,24 +190,8 @@ def bake_table(audio: BinauralAudio, num_workers: int = 2, progress: bool = True
     t0 = time.perf_counter()
     with atomic_file(path) as tmp:
         np.lib.format.open_memmap(tmp, mode="w+", dtype=TABLE_DTYPE, shape=shape).flush()
-        bar = tqdm(total=shape[0], desc=f"spectrograms {path.name.split('-')[0]}", unit="source", disable=not progress)
-        try:
-            if num_workers <= 1 or mp.current_process().daemon:
-                _init_worker(recipe, tmp)
-                crc = []
-                for s in range(shape[0]):
-                    crc.append(_bake_source(s))
-                    bar.update()
-            else:
-                # spawn: torch's and embree's thread pools do not survive a fork
-                with cf.ProcessPoolExecutor(num_workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                            initargs=(recipe, tmp)) as pool:
-                    crc = []
-                    for c in pool.map(_bake_source, range(shape[0])):
-                        crc.append(c)
-                        bar.update()
-        finally:
-            bar.close()
+        crc = map_with_progress(_bake_source, range(shape[0]), _init_worker, (recipe, tmp), num_workers,
+                                desc=f"spectrograms {path.name.split('-')[0]}", unit="source", progress=progress)
     meta = {"shape": list(shape), "crc32": crc, "key": table_key(audio), "version": TABLE_VERSION,
             "scene": audio.bake.meta.get("scene"), "sound": audio.sound_key, "heading_bins": audio.n_bins,
             "head": head_signature(audio.head), "seed": audio.seed, "bake": str(audio.bake.path),
