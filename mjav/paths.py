@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import platformdirs
@@ -24,6 +25,13 @@ def cache_dir(*parts: str) -> Path:
     path = root.joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def keyed_cache_file(folder: str, name: str, key: str, suffix: str) -> Path:
+    """``cache_dir(folder)/<name>-<key><suffix>``: a content key, prefixed by a readable name made
+    safe for file systems (at most 60 characters of letters, digits and ``_.-``)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(name))[:60]
+    return cache_dir(folder) / f"{safe}-{key}{suffix}"
 
 
 def asset(*parts: str) -> Path:

@@ -14,7 +14,6 @@ import argparse
 import dataclasses
 import json
 import logging
-import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +28,7 @@ from mjav.acoustics.tracer import fit_late, neighbour_pool, trace_tail
 from mjav.cache import cached_arrays, content_hash
 from mjav.errors import MjavError
 from mjav.parallel import map_with_progress
-from mjav.paths import cache_dir
+from mjav.paths import keyed_cache_file
 from mjav.scenes.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -139,8 +138,7 @@ def bake(scene: Scene, sources, receivers, params: AcousticParams | None = None,
     src, rec = _check_points("sources", sources), _check_points("receivers", receivers)
     table.rows_for(scene.materials, where=f"scene {scene.name!r}")  # unknown materials fail before any work
     key = bake_key(scene, src, rec, params, table)
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", scene.name)[:60]
-    path = cache_dir("acoustics") / f"{safe}-{key}.npz"
+    path = keyed_cache_file("acoustics", scene.name, key, ".npz")
 
     def build() -> dict[str, np.ndarray]:
         t0 = time.perf_counter()

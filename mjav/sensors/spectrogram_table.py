@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import re
 import time
 import warnings
 import zlib
@@ -35,7 +34,7 @@ import numpy as np
 
 from mjav.cache import atomic_file, atomic_write_bytes, content_hash
 from mjav.parallel import map_with_progress
-from mjav.paths import cache_dir
+from mjav.paths import keyed_cache_file
 
 if TYPE_CHECKING:  # pragma: no cover
     from mjav.sensors.audio import BinauralAudio
@@ -64,8 +63,7 @@ def table_key(audio: BinauralAudio) -> str:
 
 def table_path(audio: BinauralAudio) -> Path:
     """Where the table of ``audio``'s bake, sound, head, bins and seed lives in the cache."""
-    scene = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(audio.bake.meta.get("scene", "scene")))[:60]
-    return cache_dir("spectrograms") / f"{scene}-{table_key(audio)}.npy"
+    return keyed_cache_file("spectrograms", audio.bake.meta.get("scene", "scene"), table_key(audio), ".npy")
 
 
 class SpectrogramTable:
