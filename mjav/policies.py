@@ -313,3 +313,20 @@ def make_policy(spec: str, seed: int = 0) -> Policy:
     if not Path(spec).exists():
         raise PolicyError(f"policy {spec!r}: not one of {', '.join(SCRIPTED)} and not a checkpoint file or folder")
     return CheckpointPolicy(spec)
+
+
+def run_episodes(env, make_policy, episodes: int, seed: int = 0) -> list[dict]:
+    """Drive ``env`` (a suite environment) for ``episodes`` episodes with scripted policies.
+
+    ``make_policy(seed + i)`` gives episode ``i``'s policy (seeded per episode, so an episode is
+    reproducible alone). Returns ``env.metrics()`` of each episode with its index and episode id.
+    """
+    results = []
+    for i in range(episodes):
+        ts = env.reset()
+        policy = make_policy(seed + i)
+        policy.reset(env)
+        while not ts.last():
+            ts = env.step(policy.act(ts, env))
+        results.append({"episode": i, "env": 0, "episode_id": env.episode.episode_id, **env.metrics()})
+    return results

@@ -172,3 +172,23 @@ def table2(reports: Iterable[Report]) -> str:
         rows.append(f"| {r.task_label} | {r.agent} | {_pct(r.metric('success'))} | {_pct(r.metric('spl'))} | "
                     f"{_pct(r.metric('depth_on_rate'))} | {_num(r.metric('energy_joules'))} |")
     return "\n".join(rows) + "\n"
+
+
+def bootstrap_interval(values: np.ndarray, confidence: float = 0.95, resamples: int = 2000,
+                       seed: int = 0) -> tuple[float, float]:
+    """A percentile bootstrap interval of the mean of ``values`` (resampling episodes; seeded)."""
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, len(values), size=(resamples, len(values)))].mean(axis=1)
+    tail = (1.0 - confidence) / 2
+    return float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))
+
+
+def pooled_rate(episodes: Iterable[dict], numerator: str, denominator: str) -> float:
+    """``sum(numerator) / sum(denominator)`` over episodes (NaN where no episode has both counts)."""
+    num = den = 0.0
+    for e in episodes:
+        if numerator in e and denominator in e:
+            num += float(e[numerator])
+            den += float(e[denominator])
+    return num / den if den > 0 else float("nan")

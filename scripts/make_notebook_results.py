@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from mjav import suite
-from mjav.policies import GreedyGeodesic, RandomPolicy, StallDepthScheduler
+from mjav.policies import GreedyGeodesic, RandomPolicy, StallDepthScheduler, run_episodes
 from mjav.results import load_reports, mean_of_episodes, table1, table2
 
 #: file stem -> (task, task_kwargs, agent label, policy factory(seed))
@@ -55,15 +55,8 @@ def run(stem: str, scene: str, episodes: int, split: str, seed: int) -> dict:
     task, task_kwargs, agent, make = RUNS[stem]
     env = suite.load("apartment", task, {"scene": scene, "split": split, "episode_sampling": "fixed",
                                          "num_episodes": episodes, "seed": seed, **task_kwargs})
-    results = []
     t0 = time.perf_counter()
-    for i in range(episodes):
-        ts = env.reset()
-        policy = make(seed + i)
-        policy.reset(env)
-        while not ts.last():
-            ts = env.step(policy.act(ts, env))
-        results.append({"episode": i, "env": 0, "episode_id": env.episode.episode_id, **env.metrics()})
+    results = run_episodes(env, make, episodes, seed)
     keys = list(env.observation_spec())
     env.close()
     return {
