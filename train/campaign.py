@@ -1,0 +1,341 @@
+"""The reference campaign: train the reference paper's seven agents, evaluate them, write their results.
+
+    python -m train.campaign --frames 4M                 # run (or continue) the whole campaign
+    python -m train.campaign --frames 4M --status        # where it stands; starts nothing
+    nohup python -m train.campaign --frames 4M > campaign.log 2>&1 &
+
+For each milestone (half the budget, then the budget) and each agent in ``ORDER``, the campaign
+resumes the agent's run (or starts it), trains it to the milestone's frames in segments of
+``--curve-every`` frames with a short evaluation on val episodes after each (the learning curve),
+evaluates it on the test episodes, and writes the agent's results folder
+(``docs/results/reference/<agent>/``): ``eval_test.json`` (with ``frames``), ``config.yaml``,
+``curve.csv`` and ``policy.pt`` (the actor, fp16) with ``critic.pt`` (fp16, for resuming). After a
+milestone it evaluates the baselines (the geodesic oracle and the random policy) on the same test
+episodes and writes ``README.md`` with both tables.
+
+Every step reads its state from files, so the campaign is idempotent: killed at any moment and
+started again, it continues from the newest checkpoint that loads (at most one save interval lost),
+skips curve points and evaluations already written, and never repeats a finished agent. Runs live
+outside the repository (``--runs-dir``, default the user cache). On a machine without the run
+folders it starts each agent from the weights of its last milestone in the results folder, with a
+fresh optimizer, and says so.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from mjav.cache import atomic_file
+from mjav.paths import cache_dir
+from train.config import ConfigError, build_config, load_config, save_config
+
+#: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
+ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
+#: the protocol, the same for every agent: 16 envs on any machine (so frames per iteration do not
+#: depend on the core count), 150-step rollouts, save every 25 iterations (60k frames)
+PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10"]
+CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
+                "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
+DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
+
+
+def parse_frames(text: str | int) -> int:
+    """``4M``, ``2.5M``, ``500k`` or ``4000000`` -> frames."""
+    if isinstance(text, int):
+        return text
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([kKmM]?)\s*", str(text))
+    if not m:
+        raise ConfigError(f"frames {text!r}: write a number of frames such as 4M, 2.5M, 500k or 4000000")
+    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[m.group(2).lower()]
+    if value < 1:
+        raise ConfigError(f"frames {text!r}: must be at least 1")
+    return int(round(value))
+
+
+def frames_per_iteration(cfg: dict) -> int:
+    """Frames one PPO iteration collects: envs x steps per env."""
+    from train.config import resolved_num_envs
+
+    return resolved_num_envs(cfg) * int(cfg["runner"]["num_steps_per_env"])
+
+
+class Campaign:
+    """The campaign's state on disk and the steps that advance it (see the module docstring)."""
+
+    def __init__(self, frames: int, runs_dir: Path, results_dir: Path, agents: tuple[str, ...] = ORDER,
+                 milestones: tuple[int, ...] | None = None, curve_every: int = 250_000, curve_episodes: int = 100,
+                 test_episodes: int = 1000, overrides: list[str] | None = None, log=print) -> None:
+        self.frames = frames
+        self.milestones = tuple(sorted(milestones or {frames // 2, frames}))
+        self.runs_dir, self.results_dir = Path(runs_dir), Path(results_dir)
+        self.agents, self.curve_every = agents, curve_every
+        self.curve_episodes, self.test_episodes = curve_episodes, test_episodes
+        self.overrides = list(overrides or [])
+        self.log = log
+
+    # ------------------------------------------------------------------ paths and state
+    def run_dir(self, agent: str) -> Path:
+        return self.runs_dir / agent
+
+    def out_dir(self, agent: str) -> Path:
+        return self.results_dir / agent
+
+    def config(self, agent: str) -> dict:
+        """The agent's training config: its preset at the reference scale plus the protocol."""
+        extra = []
+        if agent == "constrained":
+            extra.append(f"constraint.budget_joules={self.constrained_budget()}")
+        cfg = build_config(agent, "full", PROTOCOL + extra + self.overrides)
+        return cfg
+
+    def constrained_budget(self) -> float:
+        """The scheduled agent's measured depth energy per test episode (joules), so the two compare."""
+        report = self._report(self.out_dir("scheduled") / "eval_test.json")
+        if report is None:
+            raise ConfigError("the constrained agent's budget is the scheduled agent's depth energy: "
+                              "train and evaluate 'scheduled' first")
+        return round(float(report["mean"]["energy_depth"]), 3)
+
+    @staticmethod
+    def _report(path: Path) -> dict | None:
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def frames_done(self, agent: str, cfg: dict) -> int:
+        """Frames of the newest checkpoint of the agent's run that loads (0 without one)."""
+        from train.ppo import newest_loadable_checkpoint
+
+        found = newest_loadable_checkpoint(self.run_dir(agent))
+        if found is None:
+            return 0
+        return (found[1] + 1) * frames_per_iteration(cfg)
+
+    def evaluated_frames(self, agent: str) -> int:
+        """Frames of the agent's shipped test evaluation (0 without one)."""
+        report = self._report(self.out_dir(agent) / "eval_test.json")
+        return int(report.get("frames", 0)) if report else 0
+
+    # ------------------------------------------------------------------ steps
+    def run(self) -> None:
+        """Advance every agent through every milestone; write the tables after each milestone."""
+        for milestone in self.milestones:
+            for agent in self.agents:
+                self.advance(agent, milestone)
+            self.baselines()
+            self.write_tables()
+        self.log(f"campaign: all {len(self.agents)} agents at {self.frames:,} frames")
+
+    def advance(self, agent: str, target: int) -> None:
+        """Train ``agent`` to ``target`` frames (curve points on the way), then evaluate and export it."""
+        if self.evaluated_frames(agent) >= target:
+            return
+        cfg = self.config(agent)
+        fpi = frames_per_iteration(cfg)
+        run_dir = self.run_dir(agent)
+        done = self.frames_done(agent, cfg)
+        init = None
+        if done == 0:
+            init = self._milestone_weights(agent)
+            if init is not None:
+                done = int(init["frames"])
+                self.log(f"campaign: {agent}: no run folder in {run_dir}; starting from the committed weights at "
+                         f"{done:,} frames ({self.out_dir(agent)}) with a fresh optimizer")
+        while done < target:
+            point = min(target, (done // self.curve_every + 1) * self.curve_every)
+            cfg["runner"]["max_iterations"] = math.ceil(point / fpi)
+            self.log(f"campaign: {agent}: training {done:,} -> {cfg['runner']['max_iterations'] * fpi:,} frames")
+            self._train(cfg, run_dir, init)
+            init = None
+            done = self.frames_done(agent, cfg)
+            self.curve_point(agent, cfg, done)
+        self.finish(agent, cfg, done)
+
+    def _train(self, cfg: dict, run_dir: Path, init: dict | None) -> None:
+        from train.ppo import newest_loadable_checkpoint, train
+
+        resume = run_dir if newest_loadable_checkpoint(run_dir) is not None else None
+        train(cfg, run_dir, resume=resume, initial_weights=init)
+
+    def _checkpoint(self, agent: str) -> Path:
+        from train.ppo import newest_loadable_checkpoint
+
+        found = newest_loadable_checkpoint(self.run_dir(agent))
+        if found is None:
+            raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} after training")
+        return found[0]
+
+    def _evaluate(self, agent: str, split: str, episodes: int) -> dict:
+        from train.eval import evaluate
+
+        ckpt = self._checkpoint(agent)
+        cfg = load_config(ckpt.parent / "config.yaml")
+        return evaluate(cfg, str(ckpt), episodes, split, num_envs=16, seed=0)
+
+    def curve_point(self, agent: str, cfg: dict, frames: int) -> None:
+        """One row of the learning curve: the policy at ``frames`` on the val episodes (once per point)."""
+        path = self.run_dir(agent) / "curve.csv"
+        rows = read_curve(path)
+        if any(int(r["frames"]) == frames for r in rows):
+            return
+        t0 = time.perf_counter()
+        report = self._evaluate(agent, "val", self.curve_episodes)
+        m = report["mean"]
+        row = {k: m.get(k, float("nan")) for k in CURVE_FIELDS}
+        row.update(frames=frames, episodes=report["num_episodes"], seconds=round(time.perf_counter() - t0, 1))
+        rows.append(row)
+        write_curve(path, rows)
+        self.out_dir(agent).mkdir(parents=True, exist_ok=True)
+        write_curve(self.out_dir(agent) / "curve.csv", rows)
+        self.log(f"campaign: {agent} at {frames:,} frames: val success {m['success']:.3f}, SPL {m['spl']:.3f}")
+
+    def finish(self, agent: str, cfg: dict, frames: int) -> None:
+        """Evaluate on the test episodes and write the agent's results folder (weights included)."""
+        out = self.out_dir(agent)
+        out.mkdir(parents=True, exist_ok=True)
+        report = self._evaluate(agent, "test", self.test_episodes)
+        report["frames"] = frames
+        report["agent"] = agent
+        ckpt = self._checkpoint(agent)
+        export_weights(ckpt, out, frames)
+        shutil.copyfile(ckpt.parent / "config.yaml", out / "config.yaml.tmp")
+        (out / "config.yaml.tmp").replace(out / "config.yaml")
+        report["checkpoint"] = "policy.pt"
+        with atomic_file(out / "eval_test.json") as tmp:
+            Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
+        m = report["mean"]
+        self.log(f"campaign: {agent} at {frames:,} frames: test success {m['success']:.3f}, SPL {m['spl']:.3f} "
+                 f"({report['num_episodes']} episodes) -> {out}")
+
+    def _milestone_weights(self, agent: str) -> dict | None:
+        """The committed actor and critic weights of the agent's last milestone, as float32 state dicts."""
+        out = self.out_dir(agent)
+        if not (out / "policy.pt").exists() or not (out / "critic.pt").exists():
+            return None
+        actor = torch.load(out / "policy.pt", map_location="cpu", weights_only=True)
+        critic = torch.load(out / "critic.pt", map_location="cpu", weights_only=True)
+        return {"frames": int(actor["frames"]),
+                "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
+                "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()}}
+
+    def baselines(self) -> None:
+        """The geodesic oracle and the random policy on the same test episodes (each once)."""
+        from train.baselines import evaluate_baseline
+
+        out = self.results_dir / "baselines"
+        out.mkdir(parents=True, exist_ok=True)
+        for name in ("oracle", "random"):
+            path = out / f"{name}.json"
+            if self._report(path) is not None:
+                continue
+            report = evaluate_baseline(name, self.config("audiopointgoal"), self.test_episodes)
+            with atomic_file(path) as tmp:
+                Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
+            self.log(f"campaign: baseline {name}: test success {report['mean']['success']:.3f}")
+
+    def write_tables(self) -> None:
+        """``README.md`` of the results folder: Tables 1 and 2 beside the reference paper's numbers."""
+        from train.reference_tables import reference_readme
+
+        text = reference_readme(self.results_dir, self.agents)
+        with atomic_file(self.results_dir / "README.md") as tmp:
+            Path(tmp).write_text(text)
+
+    def status(self) -> str:
+        """One line per agent: frames trained, frames evaluated, curve points."""
+        lines = [f"campaign to {self.frames:,} frames (milestones {', '.join(f'{m:,}' for m in self.milestones)}); "
+                 f"runs in {self.runs_dir}, results in {self.results_dir}"]
+        for agent in self.agents:
+            try:
+                cfg = self.config(agent)
+                trained = f"{self.frames_done(agent, cfg):,}"
+            except ConfigError as exc:
+                trained = f"waiting ({exc})"
+            curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
+            lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
+                         f"curve points {curve}")
+        return "\n".join(lines)
+
+
+def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
+    """Write the actor (``policy.pt``) and the critic (``critic.pt``) of a checkpoint in fp16.
+
+    ``policy.pt`` is a checkpoint ``mjav-eval``, ``mjav.video --policy`` and ``CheckpointPolicy`` load
+    (with ``config.yaml`` beside it); both load with ``torch.load(..., weights_only=True)``.
+    """
+    from train.runner import load_checkpoint
+
+    state = load_checkpoint(str(checkpoint))
+    half = lambda sd: {k: (v.half() if v.is_floating_point() else v) for k, v in sd.items()}  # noqa: E731
+    for name, key in (("policy.pt", "actor_state_dict"), ("critic.pt", "critic_state_dict")):
+        payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
+        with atomic_file(out / name) as tmp:
+            torch.save(payload, tmp)
+
+
+def read_curve(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``curve.csv`` (empty if there is none)."""
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        return []
+
+
+def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write ``rows`` (sorted by frames) as ``curve.csv``, atomically."""
+    rows = sorted(rows, key=lambda r: int(r["frames"]))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m train.campaign", description=__doc__.split("\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    p.add_argument("--frames", default="4M", help="frames per agent (default 4M, the reference paper's)")
+    p.add_argument("--milestones", nargs="*", help="frame counts at which every agent is evaluated and shipped "
+                                                   "(default: half the budget and the budget)")
+    p.add_argument("--agents", nargs="*", choices=ORDER, help="only these agents (default all seven, in order)")
+    p.add_argument("--runs-dir", help="where the run folders live (default <user cache>/campaign)")
+    p.add_argument("--results-dir", default=str(DEFAULT_RESULTS), help="results folder (default docs/results/reference)")
+    p.add_argument("--curve-every", default="250k", help="frames between learning-curve points (default 250k)")
+    p.add_argument("--curve-episodes", type=int, default=100, help="val episodes per curve point (default 100)")
+    p.add_argument("--test-episodes", type=int, default=1000, help="test episodes per evaluation (default 1000)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override for every agent (write down why: it must be the same for all)")
+    p.add_argument("--status", action="store_true", help="print where the campaign stands and exit")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line (see the module docstring)."""
+    args = _parser().parse_args(argv)
+    try:
+        campaign = Campaign(
+            parse_frames(args.frames), Path(args.runs_dir) if args.runs_dir else cache_dir("campaign"),
+            Path(args.results_dir), tuple(args.agents or ORDER),
+            tuple(parse_frames(m) for m in args.milestones) if args.milestones else None,
+            parse_frames(args.curve_every), args.curve_episodes, args.test_episodes, args.overrides)
+        print(campaign.status(), flush=True)
+        if not args.status:
+            campaign.run()
+    except ConfigError as exc:
+        raise SystemExit(f"train.campaign: {exc}") from None
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

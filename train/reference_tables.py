@@ -1,0 +1,144 @@
+"""The reference campaign's tables: Tables 1 and 2 of the reference paper beside mjav's trained agents.
+
+``reference_readme(results_dir)`` reads each agent's ``eval_test.json`` and the baselines and gives
+the results folder's README: success and SPL with 95% bootstrap intervals over episodes, both depth
+rates (pooled over all steps, and the per-episode mean), energy per episode split into sensing,
+compute and motion, and the reference paper's numbers in their own columns. It also draws
+``spl_vs_frames.png`` from the agents' learning curves.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mjav.results import bootstrap_interval, pooled_rate
+
+#: the reference paper's Tables 1 and 2: agent -> (task label, sensors, success, SPL, turn-on rate)
+REFERENCE = {
+    "pointgoal": ("PointGoal", "Depth", 0.822, 0.711, None),
+    "audiopointgoal_blind": ("AudioPointGoal-Blind", "Audio", 0.740, 0.552, None),
+    "audiopointgoal": ("AudioPointGoal", "Depth + Audio", 0.804, 0.722, None),
+    "sparse_t2": ("AudioPointGoal-Sparse, naive-2", "Depth every 2nd step + Audio", 0.786, 0.693, None),
+    "sparse_t5": ("AudioPointGoal-Sparse, naive-5", "Depth every 5th step + Audio", 0.650, 0.545, None),
+    "scheduled": ("AudioPointGoal-Sparse, learned", "Depth on request + Audio", 0.842, 0.710, 0.246),
+    "constrained": ("AudioPointGoal-Sparse, energy-constrained (mjav)", "Depth on request + Audio", None, None, None),
+}
+TABLE1 = ("pointgoal", "audiopointgoal_blind", "audiopointgoal")
+TABLE2 = ("audiopointgoal", "sparse_t2", "sparse_t5", "scheduled", "constrained")
+
+
+def _load(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _ci(report: dict, key: str) -> str:
+    values = np.array([float(e[key]) for e in report["episodes"] if key in e])
+    if len(values) == 0:
+        return "n/a"
+    lo, hi = bootstrap_interval(values)
+    return f"{values.mean():.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def _ref(value: float | None) -> str:
+    return "—" if value is None else f"{value:.3f}"
+
+
+def _mean(report: dict, key: str, digits: int = 1) -> str:
+    value = report.get("mean", {}).get(key)
+    return "n/a" if value is None or not math.isfinite(float(value)) else f"{float(value):.{digits}f}"
+
+
+def _rates(report: dict) -> tuple[str, str]:
+    """(depth requests per action, depth frames per observation), each 'pooled (per-episode mean)'."""
+    out = []
+    for rate, numerator, denominator in (("depth_request_rate", "depth_requests", "num_actions"),
+                                         ("depth_on_rate", "depth_frames", "num_observations")):
+        pooled = pooled_rate(report["episodes"], numerator, denominator)
+        per_episode = report.get("mean", {}).get(rate)
+        if per_episode is None:
+            out.append("—")
+        else:
+            out.append(f"{pooled:.3f} ({float(per_episode):.3f})")
+    return out[0], out[1]
+
+
+def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
+    """The results folder's README (see the module docstring)."""
+    results_dir = Path(results_dir)
+    reports = {a: _load(results_dir / a / "eval_test.json") for a in agents}
+    done = {a: r for a, r in reports.items() if r is not None}
+    lines = ["# Reference campaign: the reference paper's Tables 1 and 2 on mjav's held-out scenes", "",
+             "Made by `python -m train.campaign` (see `train/campaign.py`); each agent's folder holds its test "
+             "evaluation (`eval_test.json`), config, learning curve (`curve.csv`) and fp16 weights.", "",
+             "Success and SPL: mean over the test episodes with a 95% bootstrap interval (2,000 resamples of "
+             "episodes). Depth rates: pooled over every step of every episode, the per-episode mean in brackets. "
+             "The reference paper's turn-on rate (0.246) is the pooled share of actions that request depth "
+             "(`depth_request_rate`).", ""]
+    frames = sorted({int(r.get("frames", 0)) for r in done.values()})
+    lines.append(f"Agents evaluated: {len(done)} of {len(agents)}; frames trained: "
+                 f"{', '.join(f'{f:,}' for f in frames) or 'none yet'}.")
+    lines += ["", "## Table 1", "", "| Task | Sensor modality | frames | Success | SPL | paper Success | paper SPL |",
+              "|---|---|---|---|---|---|---|"]
+    for a in TABLE1:
+        label, sensors, s, spl, _ = REFERENCE[a]
+        r = done.get(a)
+        cells = ("not trained yet", "", "") if r is None else (f"{int(r.get('frames', 0)):,}", _ci(r, "success"),
+                                                              _ci(r, "spl"))
+        lines.append(f"| {label} | {sensors} | {' | '.join(cells)} | {_ref(s)} | {_ref(spl)} |")
+    lines += ["", "## Table 2", "",
+              "| Task, agent | frames | Success | SPL | depth requests / action | depth frames / observation | "
+              "energy J (sensing / compute / motion) | paper Success | paper SPL | paper turn-on rate |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for a in TABLE2:
+        if a not in agents:
+            continue
+        label, _, s, spl, rate = REFERENCE[a]
+        r = done.get(a)
+        if r is None:
+            cells = "not trained yet | | | | | |"
+        else:
+            request, on = _rates(r)
+            energy = (f"{_mean(r, 'energy_joules')} ({_mean(r, 'energy_sensing')} / {_mean(r, 'energy_compute')} / "
+                      f"{_mean(r, 'energy_motion')})")
+            cells = f"{int(r.get('frames', 0)):,} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {request} | {on} | {energy}"
+        lines.append(f"| {label} | {cells} | {_ref(s)} | {_ref(spl)} | {_ref(rate)} |")
+    lines += ["", "## Bounds on the same test episodes", "", "| policy | Success | SPL | energy J |", "|---|---|---|---|"]
+    for name in ("oracle", "random"):
+        r = _load(results_dir / "baselines" / f"{name}.json")
+        if r is not None:
+            lines.append(f"| {r['agent']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {_mean(r, 'energy_joules')} |")
+    if plot_curves(results_dir, agents):
+        lines += ["", "## SPL on val episodes against frames", "", "![SPL against frames](spl_vs_frames.png)"]
+    return "\n".join(lines) + "\n"
+
+
+def plot_curves(results_dir: Path, agents: tuple[str, ...]) -> bool:
+    """Draw every agent's val SPL against frames into ``spl_vs_frames.png``; False if no curve exists."""
+    from train.campaign import read_curve
+
+    curves = {a: read_curve(results_dir / a / "curve.csv") for a in agents}
+    curves = {a: rows for a, rows in curves.items() if rows}
+    if not curves:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for a, rows in curves.items():
+        ax.plot([int(r["frames"]) / 1e6 for r in rows], [float(r["spl"]) for r in rows], marker="o", label=a)
+    ax.set_xlabel("frames (millions)")
+    ax.set_ylabel("SPL (val episodes)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(results_dir / "spl_vs_frames.png", dpi=110)
+    plt.close(fig)
+    return True
