@@ -18,10 +18,40 @@ def env():
 
 
 def test_every_suite_task_has_an_id() -> None:
-    from mjav.suite import TASKS
+    from mjav.suite import ALL_TASKS
 
-    assert set(TASK_IDS) <= set(TASKS)
+    assert set(TASK_IDS) == {t for _, t in ALL_TASKS}
     assert all(env_id in gymnasium.registry for env_id in TASK_IDS.values())
+    # the ids published before the registry was the source stay as they were
+    assert TASK_IDS["audiopointgoal_blind"] == "mjav/AudioPointGoalBlind-v0"
+    assert TASK_IDS["pointgoal_scheduled"] == "mjav/PointGoalScheduled-v0"
+    assert len(set(TASK_IDS.values())) == len(TASK_IDS)
+
+
+#: cheap options for every task: tiny depth, few goals (= sound sources) and a coarse receiver
+#: lattice, so the two-room scene's acoustic bake takes seconds and is shared with test_audio_tasks
+CHEAP = {"depth_size": 16, "num_goals": 6, "receiver_spacing": 1.0}
+
+
+@pytest.mark.parametrize("task", sorted(TASK_IDS))
+def test_gymnasium_check_env_passes(task, two_rooms) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(TASK_IDS[task], scene=two_rooms, split="train", task_kwargs=CHEAP,
+                         disable_env_checker=True)
+    check_env(env.unwrapped, skip_render_check=True)  # raises AssertionError on any breach
+    env.close()
+
+
+@pytest.mark.parametrize("split", ["train", "val"])
+def test_seeded_reset_restarts_the_stream(split, two_rooms) -> None:
+    env = gymnasium.make("mjav/PointGoal-v0", scene=two_rooms, split=split,
+                         task_kwargs={**CHEAP, "num_episodes": 4}).unwrapped
+    first = [env.reset(seed=7)[0]["pointgoal"]] + [env.reset()[0]["pointgoal"] for _ in range(2)]
+    again = [env.reset(seed=7)[0]["pointgoal"]] + [env.reset()[0]["pointgoal"] for _ in range(2)]
+    env.close()
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert not np.array_equal(first[0], first[1])  # reset() moves on to the next episode
 
 
 def test_spaces_reset_and_info(env) -> None:
@@ -65,3 +95,33 @@ def test_invalid_action_is_a_clear_error(env) -> None:
     for bad in (4, -1, 1.5, "1"):
         with pytest.raises(InvalidActionError, match="outside"):
             env.step(bad)
+
+
+def _dm_env_contract_classes():
+    """One dm_env ``EnvironmentTestMixin`` case per suite task (apartment domain, the two-room scene)."""
+    import unittest
+
+    from dm_env import test_utils
+
+    from mjav import suite
+
+    classes = {}
+    for domain, task in suite.ALL_TASKS:
+        if domain != "apartment":
+            continue  # the scan domain needs a mesh file; its tasks are the same factories
+
+        def make(self, task=task):
+            return suite.load("apartment", task, {**CHEAP, "scene": self.scene, "max_steps": 8})
+
+        name = f"TestDmEnvContract_{task}"
+        classes[name] = pytest.mark.usefixtures("_two_rooms_on_class")(
+            type(name, (test_utils.EnvironmentTestMixin, unittest.TestCase), {"make_object_under_test": make}))
+    return classes
+
+
+@pytest.fixture(scope="class")
+def _two_rooms_on_class(request, two_rooms):
+    request.cls.scene = two_rooms
+
+
+globals().update(_dm_env_contract_classes())

@@ -7,6 +7,7 @@ dm_env's last step maps to ``terminated`` (discount 0) or ``truncated`` (discoun
 """
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import dm_env
@@ -15,16 +16,20 @@ import numpy as np
 from dm_env import specs
 
 from mjav.errors import InvalidActionError
+from mjav import suite
 
-#: Suite task name -> Gymnasium id.
-TASK_IDS: dict[str, str] = {
-    "pointgoal": "mjav/PointGoal-v0",
-    "audiopointgoal_blind": "mjav/AudioPointGoalBlind-v0",
-    "audiopointgoal": "mjav/AudioPointGoal-v0",
-    "audiogoal": "mjav/AudioGoal-v0",
-    "audiopointgoal_sparse": "mjav/AudioPointGoalSparse-v0",
-    "audiopointgoal_scheduled": "mjav/AudioPointGoalScheduled-v0",
-}
+# task-name words spelled as in the ids (pointgoal -> PointGoal); other words are capitalised
+_ID_WORDS = re.compile(r"audio|point|goal|[a-z0-9]+?(?=audio|point|goal|$)")
+
+
+def gym_id(task: str) -> str:
+    """The Gymnasium id of a suite task: ``audiopointgoal_sparse`` -> ``mjav/AudioPointGoalSparse-v0``."""
+    words = [w for part in task.split("_") for w in _ID_WORDS.findall(part)]
+    return "mjav/" + "".join(w.capitalize() for w in words) + "-v0"
+
+
+#: Suite task name -> Gymnasium id, one per task of the suite's registry.
+TASK_IDS: dict[str, str] = {task: gym_id(task) for task in dict.fromkeys(t for _, t in suite.ALL_TASKS)}
 
 
 def space_from_spec(spec: specs.Array) -> gymnasium.spaces.Space:
@@ -58,6 +63,7 @@ class MjavGymEnv(gymnasium.Env):
                                task_kwargs=dict(task_kwargs or {}), environment_kwargs=environment_kwargs)
         self._seed = int(seed)
         self._env = self._build(self._seed)
+        self._started = False  # whether an episode has been drawn from this build's stream
         self.observation_space = gymnasium.spaces.Dict(
             {k: space_from_spec(s) for k, s in self._env.observation_spec().items()}
         )
@@ -66,8 +72,6 @@ class MjavGymEnv(gymnasium.Env):
             raise TypeError(f"task {task!r} has a non-discrete action spec {self._env.action_spec()!r}")
 
     def _build(self, seed: int) -> dm_env.Environment:
-        from mjav import suite
-
         a = self._load_args
         kwargs = {**a["task_kwargs"], "split": a["split"], "seed": seed}
         if a["scene"] is not None:
@@ -81,15 +85,21 @@ class MjavGymEnv(gymnasium.Env):
         return self._env
 
     def _obs(self, ts: dm_env.TimeStep) -> dict[str, np.ndarray]:
-        return {k: np.asarray(ts.observation[k], dtype=np.float32) for k in self.observation_space.spaces}
+        # fresh writable arrays: the suite may hand out read-only cached ones (a spectrogram table's
+        # entry repeats while the robot stands still), and Gymnasium users own what they are given
+        return {k: np.array(ts.observation[k], dtype=np.float32) for k in self.observation_space.spaces}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
-        """Start an episode; a new ``seed`` rebuilds the task with that seed (its episode sequence restarts)."""
+        """Start an episode. ``reset(seed=s)`` restarts everything from ``s`` (the episode stream and
+        the per-episode randomness: the task is rebuilt with seed ``s``, about 0.1 s for a cached scene),
+        so it gives the same episode and first observation every time; ``reset()`` continues the stream."""
         super().reset(seed=seed)
-        if seed is not None and int(seed) != self._seed:
+        # rebuilt unless this is the untouched env that was just built with this very seed
+        if seed is not None and (int(seed) != self._seed or self._started):
             self._env.close()
             self._seed = int(seed)
             self._env = self._build(self._seed)
+        self._started = True
         ts = self._env.reset()
         return self._obs(ts), dict(self._env.metrics())
 
@@ -111,7 +121,7 @@ class MjavGymEnv(gymnasium.Env):
 
 
 def register_envs() -> None:
-    """Register one Gymnasium id per suite task (idempotent)."""
+    """Register one Gymnasium id per suite task (``TASK_IDS``; idempotent)."""
     for task, env_id in TASK_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="mjav.envs.gym:MjavGymEnv", kwargs={"task": task})
