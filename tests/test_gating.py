@@ -47,11 +47,50 @@ def test_periodic_depth_renders_only_on_its_steps(open_room):
     assert env.metrics()["depth_on_rate"] == pytest.approx(3 / 13)
 
 
-def test_scheduled_on_rate_counts_every_observation(open_room):
-    env = _load("pointgoal_sparse", open_room, depth_period=1)  # sanity: always on when T = 1
+def test_on_rate_counts_every_observation_the_agent_reads(open_room):
+    # T = 2 and a stop: depth on observations 0 and 2 of the four the agent reads. Counting the
+    # first one matters (1/3 without it), and the one after the stop is not read (3/5 if counted)
+    env = _load("pointgoal_sparse", open_room, depth_period=2)
     env.reset()
-    env.step(2)
-    assert env.metrics()["depth_on_rate"] == 1.0
+    for a in (2, 3, 2, 0):
+        ts = env.step(a)
+    assert ts.last() and ts.discount == 0.0
+    m = env.metrics()
+    assert m["depth_on_rate"] == 0.5 and m["depth_on_count"] == 2 and m["num_observations"] == 4
+    assert "depth_request_rate" not in m  # a periodic gate takes no requests
+
+
+def test_request_rate_is_requests_per_action(open_room):
+    env, flags, _ = _scheduled_run(open_room, [2, 6, 2, 0])  # one request in four actions, then stop
+    m = env.metrics()
+    assert m["depth_request_rate"] == 0.25 and m["depth_requests"] == 1 and m["num_steps"] == 4
+    assert flags[:4] == [1.0, 0.0, 1.0, 0.0]
+    assert m["depth_on_rate"] == 0.5  # observations 0 (forced) and 2 (requested) of the four read
+
+
+def test_observation_after_stop_is_not_rendered_nor_charged(open_room):
+    env = suite.load("apartment", "pointgoal_scheduled", {"scene": open_room, "seed": 0})
+    env.reset()
+    sensor = env.task.sensors(env.physics)["depth"]
+    env.step(6)  # turn and request depth
+    before, calls = env.metrics(), sensor.render_calls
+    last = env.task.step_energy()
+    ts = env.step(4)  # stop, and request depth for an observation nobody will read
+    m = env.metrics()
+    assert ts.last() and sensor.render_calls == calls
+    assert ts.observation["depth_on"][0] == 0.0 and not ts.observation["depth"].any()
+    assert not ts.observation["pointgoal"].any()
+    assert ts.reward == pytest.approx(-0.01, abs=1e-6)  # no depth penalty for a frame never rendered
+    assert m["depth_requests"] == 2 and m["depth_on_count"] == before["depth_on_count"] == 2
+    final = env.task.step_energy()
+    assert not any(final.sensors_on.values()) and final.per_encoder["depth"] == 0.0
+    # only the stop itself (0.2 s, no decision period after it): the camera's standby power, the
+    # computer's idle power, no FLOPs (no policy reads the observation)
+    profile = env.task._energy(env.physics).model.profile
+    assert final.duration_s == pytest.approx(env.physics.controller.cfg.stop_duration)
+    assert m["energy_depth"] - before["energy_depth"] == pytest.approx(0.35 * final.duration_s)
+    assert profile.sensors["depth"].off_power_w == 0.35
+    assert final.compute == pytest.approx(profile.compute.idle_power_w * final.duration_s)
 
 
 def _scheduled_run(scene, actions, **kw):
@@ -95,7 +134,7 @@ def test_energy_is_sum_of_components_and_grows_with_depth(open_room):
 
 
 def test_energy_budget_blocks_depth_when_spent(open_room):
-    env, flags, _ = _scheduled_run(open_room, [6] * 20, energy_budget=5.0)
+    env, flags, rewards = _scheduled_run(open_room, [6] * 20, energy_budget=5.0)
     spec = env.observation_spec()
     assert "energy_budget" in spec
     m = env.metrics()
@@ -105,6 +144,10 @@ def test_energy_budget_blocks_depth_when_spent(open_room):
     assert m["energy_budget_spent"] >= 5.0
     ts = env.step(6)
     assert ts.observation["energy_budget"][0] == 0.0 and ts.observation["depth_on"][0] == 0.0
+    # the penalty is charged for rendered frames only: a request the budget refused costs the slack
+    assert ts.reward == pytest.approx(-0.01, abs=1e-6)
+    assert [r < -0.2 for r in rewards] == [f == 1.0 for f in flags[1:]]
+    assert env.metrics()["depth_request_rate"] == 1.0 and env.metrics()["depth_on_rate"] < 1.0
 
 
 def test_energy_reward_scale_uses_joules(open_room):

@@ -129,11 +129,14 @@ class EnergyModel:
         return EpisodeEnergy(sensors=tuple(self.profile.sensors))
 
     def step(self, duration_s: float, sensors_on: Mapping[str, bool] | None = None,
-             wheel_mech_energy_j: float = 0.0, wheel_copper_loss_j: float = 0.0) -> StepEnergy:
+             wheel_mech_energy_j: float = 0.0, wheel_copper_loss_j: float = 0.0, *,
+             decision: bool = True) -> StepEnergy:
         """Energy of one step of simulated ``duration_s`` (the action's; the decision period is added).
 
         Sensors missing from ``sensors_on`` are on (list only the ones the agent switches).
         Wheel energies come from ``wheel_energy`` / ``WheelEnergyMeter.result`` (0 for a stop).
+        ``decision=False`` charges a step whose observation no policy reads (the one after a final
+        stop): no decision period, no core or encoder FLOPs, only the motion and standby power.
         """
         for label, value in (("duration_s", duration_s), ("wheel_mech_energy_j", wheel_mech_energy_j),
                              ("wheel_copper_loss_j", wheel_copper_loss_j)):
@@ -141,7 +144,7 @@ class EnergyModel:
                     or value < 0:
                 raise EnergyInputError(f"EnergyModel.step: {label} must be a finite number >= 0, got {value!r}")
         p = self.profile
-        t = float(duration_s) + p.decision_period_s
+        t = float(duration_s) + (p.decision_period_s if decision else 0.0)
         on = self._resolve(sensors_on, default=True)
         jpf = p.compute.joules_per_flop
         per_sensor, per_encoder, woke = {}, {}, []
@@ -151,8 +154,9 @@ class EnergyModel:
                 joules += spec.wakeup_energy_j
                 woke.append(name)
             per_sensor[name] = joules
-            per_encoder[name] = self.encoder_flops.get(name, 0) * jpf if on[name] else 0.0
-        compute = p.compute.idle_power_w * t + self.encoder_flops.get(CORE, 0) * jpf + sum(per_encoder.values())
+            per_encoder[name] = self.encoder_flops.get(name, 0) * jpf if on[name] and decision else 0.0
+        core = self.encoder_flops.get(CORE, 0) * jpf if decision else 0.0
+        compute = p.compute.idle_power_w * t + core + sum(per_encoder.values())
         m = p.motion
         motion = (wheel_mech_energy_j / m.drivetrain_efficiency + wheel_copper_loss_j) / m.driver_efficiency \
             + m.base_power_w * t

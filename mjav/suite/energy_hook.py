@@ -2,7 +2,8 @@
 
 Each observation is charged as one step of the energy model: the motion that led to it (its
 duration and the wheels' work), the sensors that were on for it, and the encoders that read them.
-The episode's first observation is charged with no motion.
+The episode's first observation is charged with no motion; the observation after a final stop,
+which no policy reads, with the stop's motion only (no sensor on, no decision, no FLOPs).
 """
 from __future__ import annotations
 
@@ -76,15 +77,18 @@ class TaskEnergy:
         """Whether the budget allows switching the depth camera on now."""
         return self.remaining > 0.0
 
-    def step(self, motion, sensors_on: Mapping[str, bool]) -> StepEnergy:
-        """Charge one observation; ``motion`` is the MotionResult that led to it (None at reset)."""
+    def step(self, motion, sensors_on: Mapping[str, bool], decision: bool = True) -> StepEnergy:
+        """Charge one observation; ``motion`` is the MotionResult that led to it (None at reset).
+
+        ``decision=False`` for the observation after a final stop, which no policy reads: only the
+        stop's motion and standby power are charged (``EnergyModel.step``)."""
         if motion is None:
             duration, mech, loss = 0.0, 0.0, 0.0
         else:
             wheels = wheel_energy_from_sums(motion.wheel_mech_energy, motion.wheel_torque_sq, self.motor)
             duration, mech, loss = motion.duration, wheels.mech_j, wheels.copper_loss_j
         on = {k: bool(v) for k, v in sensors_on.items() if k in self.model.profile.sensors}
-        step = self.model.step(duration, on, mech, loss)
+        step = self.model.step(duration, on, mech, loss, decision=decision)
         self.episode.add(step)
         self.last = step
         self.spent += self.scoped(step)

@@ -5,7 +5,12 @@ how the depth gate works and how many actions there are (seed §3.1).
 
 Reward (seed eq. 1): ``d_{t-1} - d_t + slack`` with geodesic d, ``+success_reward`` when the agent
 stops within ``success_distance`` of the goal, ``+depth_penalty`` on each step whose action turns
-depth on (scheduled task). The episode ends on stop (terminal) or after ``max_steps`` (truncated).
+depth on (scheduled task; only when the frame is delivered, so not when an energy budget refused it).
+The episode ends on stop (terminal) or after ``max_steps`` (truncated).
+
+The observation after a final stop is never read by an agent (the episode is over; trainers reset):
+no sensor is computed for it (its arrays are zeros, ``pointgoal`` included), it is not counted in
+the on-rates and only the stop's motion is charged to the energy account.
 """
 from __future__ import annotations
 
@@ -126,6 +131,7 @@ class NavigationTask(Task):
         self._metrics = EpisodeMetrics(geodesic_start=episode.geodesic_distance, distance_to_goal=self._distance,
                                        success_distance=self.reward_config.success_distance)
         self._requested = {name: False for name in self.gates}
+        self._delivered_request = False  # the last action's depth request was rendered (penalty due)
         self._reward = 0.0
         self._stopped = False
         self._step = 0
@@ -152,45 +158,51 @@ class NavigationTask(Task):
             raise EpisodeError(f"episode {self.episode.episode_id}: no geodesic path from the robot at "
                                f"{physics.robot_pose()} to the goal {tuple(self._goal)}")
         rc = self.reward_config
-        reward = previous - self._distance + rc.slack
-        if self.scheduled and request_depth:
-            reward += rc.depth_penalty
+        reward = previous - self._distance + rc.slack  # + depth_penalty in get_reward once delivered
         self._stopped = motion == STOP
         success = self._stopped and self._distance <= rc.success_distance
         if success:
             reward += rc.success_reward
         self._reward = reward
-        self._metrics.record_step(result, self._distance, success=success)
+        self._metrics.record_step(result, self._distance, success=success,
+                                  requested=self._requested if self.scheduled else None)
 
     def get_observation(self, physics) -> collections.OrderedDict:
         obs = collections.OrderedDict()
         on_flags = {}
         energy = self._energy_now
         affordable = energy is None or energy.affordable()
+        final = self._stopped  # the observation after a final stop: nobody reads it
         for name, sensor in self.sensors(physics).items():
             gate = self.gates.get(name)
             on = True if gate is None else gate.is_on(self._step, self._requested.get(name, False),
                                                       affordable or name != "depth")
+            on = on and not final
             t0 = time.perf_counter()
             obs[name] = sensor.observe(physics) if on else blank_observation(sensor.observation_spec())
             self.timings[name] += time.perf_counter() - t0
             on_flags[name] = on
         if self.use_gps:
-            obs["pointgoal"] = physics.goal_in_robot_frame(self._goal)
+            obs["pointgoal"] = (np.zeros(2, np.float32) if final else physics.goal_in_robot_frame(self._goal))
         for name in self.gates:
             obs[f"{name}_on"] = np.array([1.0 if on_flags[name] else 0.0], np.float32)
-        self._metrics.record_observation(on_flags)
+        # the depth penalty is due when a requested frame was rendered (not when the budget refused it)
+        self._delivered_request = (self.scheduled and self._step > 0 and self._requested["depth"]
+                                   and on_flags["depth"])
+        if not final:
+            self._metrics.record_observation(on_flags)
         if energy is not None:
-            on_flags.setdefault("pointgoal", self.use_gps)
-            energy.step(self._last_motion, on_flags)
+            on_flags.setdefault("pointgoal", self.use_gps and not final)
+            energy.step(self._last_motion, on_flags, decision=not final)
             if energy.budget is not None:
                 obs["energy_budget"] = np.array([energy.remaining], np.float32)
         return obs
 
     def get_reward(self, physics) -> float:
+        reward = self._reward + (self.reward_config.depth_penalty if self._delivered_request else 0.0)
         if self.energy_reward_scale and self._energy_now is not None and self._energy_now.last is not None:
-            return self._reward + self.energy_reward_scale * self._energy_now.scoped(self._energy_now.last)
-        return self._reward
+            return reward + self.energy_reward_scale * self._energy_now.scoped(self._energy_now.last)
+        return reward
 
     def get_termination(self, physics) -> float | None:
         if self._stopped:
