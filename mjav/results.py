@@ -12,6 +12,7 @@ A report is one JSON object per (task, agent), as written by ``train/eval.py`` a
          "energy_compute": 80.2, "energy_motion": 701.7, "energy_depth": 28.0, ...},   # optional
         ...],
       "mean": {"success": 0.9, "spl": 0.8, ...},  # optional: recomputed from "episodes" if absent
+      "pooled": {"depth_on_rate": 0.31, "depth_request_rate": 0.24},  # optional: recomputed from "episodes"
       "sensor_modality": "Depth (gated) + Audio + GPS",   # optional ("?" if absent)
       "task_kwargs": {"depth_period": 2},       # optional: a depth period shows as "(T=2)" in tables
       "split": "test", "checkpoint": "...", "num_episodes": 20, ...   # optional, kept as-is
@@ -19,6 +20,11 @@ A report is one JSON object per (task, agent), as written by ``train/eval.py`` a
 
 Per-episode metrics are those of ``env.metrics()`` (``mjav.suite.navigation``). Missing optional
 metrics read as NaN and print as "n/a".
+
+Rates come two ways: ``mean`` averages each episode's ratio (a 3-step episode weighs as much as a
+300-step one), ``pooled`` divides the counts summed over all episodes (``depth_on_count`` /
+``num_observations``, ``depth_requests`` / ``num_steps``: every step weighs the same). Reports written
+before the counts existed have no pooled rates (NaN, "n/a").
 """
 from __future__ import annotations
 
@@ -34,6 +40,15 @@ import numpy as np
 from mjav.errors import MjavError
 
 REQUIRED_EPISODE_KEYS = ("success", "spl")
+
+#: per-episode count suffix -> (rate suffix, denominator key) of the rates that can be pooled
+POOLED_COUNTS = {"_on_count": ("_on_rate", "num_observations"), "_requests": ("_request_rate", "num_steps")}
+
+#: footnote of the tables' rate columns (which one is the seed paper's figure)
+RATES_NOTE = ("Rates: per-episode mean / pooled over all steps of all episodes. On-rate: observations read "
+              "with depth (the first one included, the one after the final stop not). Requests per action: "
+              "the seed paper's \"turn on depth sensor\" rate (0.246 for its learned agent); the paper does "
+              "not say how it averaged (SoundSpaces' evaluation averages per episode, the first figure).")
 
 
 class ResultsFormatError(MjavError, ValueError):
@@ -72,6 +87,10 @@ class Report:
         """The report's mean of a metric (NaN if absent)."""
         return float(self.mean.get(key, math.nan))
 
+    def pooled(self, key: str) -> float:
+        """A rate pooled over all steps of all episodes, e.g. ``depth_request_rate`` (NaN without counts)."""
+        return float(pooled_rates(self.episodes).get(key, math.nan))
+
 
 def mean_of_episodes(episodes: Iterable[dict]) -> dict[str, float]:
     """Mean of every numeric per-episode metric (over the episodes that have it)."""
@@ -81,6 +100,34 @@ def mean_of_episodes(episodes: Iterable[dict]) -> dict[str, float]:
             if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in ("env", "episode"):
                 sums.setdefault(k, []).append(float(v))
     return {k: sum(v) / len(v) for k, v in sums.items()}
+
+
+def pooled_rates(episodes: Iterable[dict]) -> dict[str, float]:
+    """Rates from counts summed over every episode: ``<name>_on_rate`` = sum of ``<name>_on_count`` /
+    sum of ``num_observations``, ``<name>_request_rate`` = sum of ``<name>_requests`` / sum of
+    ``num_steps``. NaN when an episode that has the rate lacks its counts (an older report)."""
+    episodes = list(episodes)
+    out: dict[str, float] = {}
+    names = {(k[: -len(suffix)], suffix) for ep in episodes for k in ep for suffix in POOLED_COUNTS
+             if k.endswith(suffix)}
+    for name, suffix in sorted(names):
+        rate_suffix, denominator = POOLED_COUNTS[suffix]
+        rate, count = name + rate_suffix, name + suffix
+        having = [ep for ep in episodes if rate in ep or count in ep]
+        if any(count not in ep or denominator not in ep for ep in having):
+            out[rate] = math.nan
+            continue
+        total = sum(float(ep[denominator]) for ep in having)
+        out[rate] = sum(float(ep[count]) for ep in having) / total if total > 0 else math.nan
+    return out
+
+
+def rates_cell(per_episode: float | None, pooled: float | None) -> str:
+    """A table cell ``per-episode mean / pooled`` in percent ("n/a" for a missing one)."""
+    def pct(v: float | None) -> str:
+        return _pct(math.nan if v is None else float(v))
+
+    return f"{pct(per_episode)} / {pct(pooled)}"
 
 
 def report_from_dict(data: dict, source: str | None = None) -> Report:
@@ -165,10 +212,18 @@ def table1(reports: Iterable[Report]) -> str:
     return "\n".join(rows) + "\n"
 
 
+#: Table 2's header: both depth rates, each as "per-episode mean / pooled"
+TABLE2_HEADER = ("| Task | Agent | Success | SPL | depth on-rate | depth requests per action (paper's turn-on rate) "
+                 "| energy (J) |")
+
+
 def table2(reports: Iterable[Report]) -> str:
-    """Seed Table 2 as markdown: Task | Agent | Success | SPL | depth on-rate | energy (J per episode)."""
-    rows = ["| Task | Agent | Success | SPL | depth on-rate | energy (J) |", "|---|---|---|---|---|---|"]
+    """Seed Table 2 as markdown: Task | Agent | Success | SPL | depth on-rate | depth requests per action |
+    energy (J per episode); the rates as "per-episode mean / pooled", explained by a footnote."""
+    rows = [TABLE2_HEADER, "|---|---|---|---|---|---|---|"]
     for r in reports:
         rows.append(f"| {r.task_label} | {r.agent} | {_pct(r.metric('success'))} | {_pct(r.metric('spl'))} | "
-                    f"{_pct(r.metric('depth_on_rate'))} | {_num(r.metric('energy_joules'))} |")
-    return "\n".join(rows) + "\n"
+                    f"{rates_cell(r.metric('depth_on_rate'), r.pooled('depth_on_rate'))} | "
+                    f"{rates_cell(r.metric('depth_request_rate'), r.pooled('depth_request_rate'))} | "
+                    f"{_num(r.metric('energy_joules'))} |")
+    return "\n".join(rows) + "\n\n" + RATES_NOTE + "\n"

@@ -52,7 +52,7 @@ def test_energy_vs_spl_notebook(kernel, tmp_path, monkeypatch):
     nb = _run("energy_vs_spl.ipynb", kernel)
     text = _text(nb)
     assert "| Task | Sensor modality | Success | SPL |" in text
-    assert "| Task | Agent | Success | SPL | depth on-rate | energy (J) |" in text
+    assert "| Task | Agent | Success | SPL | depth on-rate | depth requests per action" in text
     assert "Pareto-optimal:" in text
     assert (tmp_path / "energy_vs_spl.png").stat().st_size > 10_000
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjav.results import (ResultsFormatError, load_report, load_reports, mean_of_episodes, pareto_front,
-                          report_from_dict, table1, table2)
+                          pooled_rates, report_from_dict, table1, table2)
 
 SHIPPED = Path(__file__).resolve().parent.parent / "notebooks" / "results"
 
@@ -67,8 +67,34 @@ def test_tables_follow_the_seed_layout():
     t1, t2 = table1(reports).splitlines(), table2(reports).splitlines()
     assert t1[0] == "| Task | Sensor modality | Success | SPL |"
     assert t1[2] == "| audiopointgoal_sparse (T=2) | Depth (gated) + Audio + GPS | 50.0% | 40.0% |"
-    assert t2[0] == "| Task | Agent | Success | SPL | depth on-rate | energy (J) |"
-    assert t2[2] == "| audiopointgoal_sparse (T=2) | sparse_t2 | 50.0% | 40.0% | 55.0% | 200.0 |"
+    assert t2[0] == ("| Task | Agent | Success | SPL | depth on-rate | depth requests per action (paper's turn-on "
+                     "rate) | energy (J) |")
+    # a report without the counts (written before they existed): pooled rates are n/a
+    assert t2[2] == "| audiopointgoal_sparse (T=2) | sparse_t2 | 50.0% | 40.0% | 55.0% / n/a | n/a / n/a | 200.0 |"
+    assert "0.246" in t2[-1] and "Requests per action" in t2[-1]
+
+
+def _scheduled_episodes():
+    # a 3-step episode with 2 requests and a 97-step one with 3: the per-episode mean of the request
+    # rate is (2/3 + 3/97) / 2 = 34.9%, pooled over all 100 actions it is 5/100 = 5%
+    return [{"episode": 0, "success": 0.0, "spl": 0.0, "num_steps": 3, "depth_requests": 2, "depth_request_rate": 2 / 3,
+             "num_observations": 3, "depth_on_count": 3, "depth_on_rate": 1.0},
+            {"episode": 1, "success": 1.0, "spl": 0.5, "num_steps": 97, "depth_requests": 3, "depth_request_rate": 3 / 97,
+             "num_observations": 97, "depth_on_count": 4, "depth_on_rate": 4 / 97}]
+
+
+def test_pooled_rates_weigh_every_step():
+    episodes = _scheduled_episodes()
+    pooled = pooled_rates(episodes)
+    assert pooled["depth_request_rate"] == pytest.approx(0.05) and pooled["depth_on_rate"] == pytest.approx(0.07)
+    r = report_from_dict({"task": "audiopointgoal_scheduled", "agent": "learned", "episodes": episodes})
+    assert r.metric("depth_request_rate") == pytest.approx((2 / 3 + 3 / 97) / 2)
+    assert r.pooled("depth_request_rate") == pytest.approx(0.05)
+    assert table2([r]).splitlines()[2] == ("| audiopointgoal_scheduled | learned | 50.0% | 25.0% | 52.1% / 7.0% | "
+                                           "34.9% / 5.0% | n/a |")
+    # one episode without its counts makes the pooled rate unknown rather than wrong
+    del episodes[1]["depth_requests"]
+    assert np.isnan(pooled_rates(episodes)["depth_request_rate"])
 
 
 def test_a_train_eval_report_loads(tmp_path):

@@ -57,9 +57,13 @@ def test_eval_writes_json_and_table(run: Path) -> None:
     report = json.loads(out.read_text())
     assert report["num_episodes"] == 3 and [e["episode"] for e in report["episodes"]] == [0, 1, 2]
     assert {"success", "spl", "depth_on_rate", "energy_joules", "energy_depth"} <= set(report["mean"])
+    eps = report["episodes"]
+    assert report["pooled"]["depth_on_rate"] == pytest.approx(
+        sum(e["depth_on_count"] for e in eps) / sum(e["num_observations"] for e in eps))
     table = out.with_suffix(".md").read_text()
-    assert "| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | energy J |" in table
-    assert "| pointgoal | pointgoal | Depth + GPS |" in table
+    assert ("| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | depth requests per action (paper's "
+            "turn-on rate) | energy J |") in table
+    assert "| pointgoal | pointgoal | Depth + GPS |" in table and "| 100.0% / 100.0% | n/a / n/a |" in table
     rand = run / "rand.json"
     assert eval_main([str(run), "--episodes", "3", "--split", "val", "--random", "--out", str(rand)]) == 0
     again = run / "rand2.json"

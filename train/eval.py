@@ -17,11 +17,13 @@ from typing import Any
 
 import torch
 
+from mjav.results import RATES_NOTE, pooled_rates, rates_cell
 from train.config import ConfigError, load_config, resolved_num_envs
 from train.ppo import latest_checkpoint, make_env, seed_everything, train_cfg
 from train.runner import CheckpointError, load_checkpoint
 
-TABLE_HEADER = "| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | energy J |\n|---|---|---|---|---|---|---|\n"
+TABLE_HEADER = ("| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | depth requests per action "
+                "(paper's turn-on rate) | energy J |\n|---|---|---|---|---|---|---|---|\n")
 
 
 def sensor_modality(obs_keys: list[str]) -> str:
@@ -87,7 +89,9 @@ def evaluate(cfg: dict, checkpoint: str | None, episodes: int, split: str, num_e
     return {
         "task": cfg["env"]["task"], "agent": "random" if checkpoint is None else (cfg.get("preset") or "agent"),
         "checkpoint": checkpoint, "split": split, "num_episodes": len(results), "deterministic": deterministic,
-        "sensor_modality": sensor_modality(keys), "mean": mean_metrics(results), "episodes": results,
+        "sensor_modality": sensor_modality(keys), "mean": mean_metrics(results),
+        # rates from the counts summed over all episodes (the means above average per-episode ratios)
+        "pooled": pooled_rates(results), "episodes": results,
     }
 
 
@@ -98,15 +102,17 @@ def mean_metrics(results: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def table_row(report: dict[str, Any]) -> str:
-    """One markdown row in the seed's Table 1/2 format."""
-    m = report["mean"]
+    """One markdown row in the seed's Table 1/2 format; the rates as "per-episode mean / pooled"."""
+    m, pooled = report["mean"], report.get("pooled") or pooled_rates(report["episodes"])
 
     def fmt(key: str, scale: float = 1.0, digits: int = 1) -> str:
         value = m.get(key)
         return "n/a" if value is None or math.isnan(value) else f"{value * scale:.{digits}f}"
 
     return (f"| {report['task']} | {report['agent']} | {report['sensor_modality']} | {fmt('success', 100)}% | "
-            f"{fmt('spl', 100)}% | {fmt('depth_on_rate', 100)}% | {fmt('energy_joules')} |\n")
+            f"{fmt('spl', 100)}% | {rates_cell(m.get('depth_on_rate'), pooled.get('depth_on_rate'))} | "
+            f"{rates_cell(m.get('depth_request_rate'), pooled.get('depth_request_rate'))} | "
+            f"{fmt('energy_joules')} |\n")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -141,9 +147,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out or ckpt.parent / f"eval_{args.split}{'_random' if args.random else ''}.json")
     out.write_text(json.dumps(report, indent=1))
     md = Path(args.markdown or out.with_suffix(".md"))
-    row = table_row(report)
-    md.write_text(TABLE_HEADER + row)
-    print(TABLE_HEADER + row + f"\nper-episode results: {out}")
+    table = TABLE_HEADER + table_row(report) + "\n" + RATES_NOTE + "\n"
+    md.write_text(table)
+    print(table + f"\nper-episode results: {out}")
     return 0
 
 
