@@ -77,10 +77,10 @@ def test_tables_follow_the_seed_layout():
 def _scheduled_episodes():
     # a 3-step episode with 2 requests and a 97-step one with 3: the per-episode mean of the request
     # rate is (2/3 + 3/97) / 2 = 34.9%, pooled over all 100 actions it is 5/100 = 5%
-    return [{"episode": 0, "success": 0.0, "spl": 0.0, "num_steps": 3, "depth_requests": 2, "depth_request_rate": 2 / 3,
-             "num_observations": 3, "depth_on_count": 3, "depth_on_rate": 1.0},
-            {"episode": 1, "success": 1.0, "spl": 0.5, "num_steps": 97, "depth_requests": 3, "depth_request_rate": 3 / 97,
-             "num_observations": 97, "depth_on_count": 4, "depth_on_rate": 4 / 97}]
+    return [{"episode": 0, "success": 0.0, "spl": 0.0, "num_steps": 3, "depth_requests": 2,
+             "depth_request_rate": 2 / 3, "num_observations": 3, "depth_on_count": 3, "depth_on_rate": 1.0},
+            {"episode": 1, "success": 1.0, "spl": 0.5, "num_steps": 97, "depth_requests": 3,
+             "depth_request_rate": 3 / 97, "num_observations": 97, "depth_on_count": 4, "depth_on_rate": 4 / 97}]
 
 
 def test_pooled_rates_weigh_every_step():
