@@ -4,8 +4,9 @@
     mjav-eval runs/pointgoal/quick_s0/model_59.pt --episodes 100 --split val
     mjav-eval runs/pointgoal/quick_s0 --random             # the random-policy baseline, same episodes
 
-The suite's fixed episode set of the split (``num_episodes``) is shared between the parallel envs:
-env i visits episodes i, i + N, ... and counts exactly its share, so results do not depend on timing.
+The split's fixed episode set (val and test: the shipped files, ``mjav.scenes.episode_sets``) is
+shared between the N parallel envs: env i visits episodes i, i + N, ... and counts exactly its share,
+so every episode runs once, whatever N and the timing; the report names each episode's id and scene.
 """
 from __future__ import annotations
 
@@ -75,7 +76,7 @@ def evaluate(cfg: dict, checkpoint: str | None, episodes: int, split: str, num_e
                 obs, _, dones, extras = env.step(actions)
                 for ep in extras["finished"]:
                     i = ep["env"]
-                    if done_count[i] < quota[i]:
+                    if done_count[i] < quota[i]:  # env i's later episodes wrap around the set: not counted
                         results.append({"episode": i + num_envs * done_count[i], **ep})
                         done_count[i] += 1
                 if policy is not None:
@@ -84,11 +85,31 @@ def evaluate(cfg: dict, checkpoint: str | None, episodes: int, split: str, num_e
     finally:
         env.close()
     results.sort(key=lambda r: r["episode"])
+    _check_once(results, episodes)
     return {
         "task": cfg["env"]["task"], "agent": "random" if checkpoint is None else (cfg.get("preset") or "agent"),
         "checkpoint": checkpoint, "split": split, "num_episodes": len(results), "deterministic": deterministic,
-        "sensor_modality": sensor_modality(keys), "mean": mean_metrics(results), "episodes": results,
+        "sensor_modality": sensor_modality(keys), "scenes": scene_counts(results), "mean": mean_metrics(results),
+        "episodes": results,
     }
+
+
+def _check_once(results: list[dict[str, Any]], episodes: int) -> None:
+    """Raise RuntimeError unless the results hold each of the ``episodes`` fixed episodes exactly once."""
+    ids = [r.get("episode_id", r["episode"]) for r in results]
+    if len(results) != episodes or len(set(ids)) != episodes:
+        repeated = sorted({i for i in ids if ids.count(i) > 1})[:5]
+        raise RuntimeError(f"evaluation ran {len(results)} results for {episodes} episodes with "
+                           f"{len(set(ids))} distinct ids (repeated: {repeated}): the envs do not share one set")
+
+
+def scene_counts(results: list[dict[str, Any]]) -> dict[str, int]:
+    """How many evaluated episodes each scene had (the fixed sets are balanced over scenes)."""
+    counts: dict[str, int] = {}
+    for r in results:
+        if "scene" in r:
+            counts[r["scene"]] = counts.get(r["scene"], 0) + 1
+    return counts
 
 
 def mean_metrics(results: list[dict[str, Any]]) -> dict[str, float]:

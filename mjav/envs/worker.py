@@ -56,7 +56,11 @@ class SuiteEnvFactory:
         if self.episode_stride is not None:
             kwargs.update(episode_sampling="fixed", episode_offset=index, episode_stride=self.episode_stride)
         scene = self.scene_for(index)
-        if scene is not None:
+        if self.episode_stride is not None and self.scenes:
+            # evaluation: every env holds the same fixed set over all the scenes (one scene per env
+            # would give each env its own set, so strided indices would repeat and skip episodes)
+            kwargs["scene"] = list(self.scenes)
+        elif scene is not None:
             kwargs["scene"] = scene
         return suite.load(
             domain_name=self.domain, task_name=self.task, task_kwargs=kwargs, environment_kwargs=self.environment_kwargs
@@ -153,7 +157,9 @@ class _Envs:
                 out["dones"][k] = 1
                 out["time_outs"][k] = float(ts.discount is not None and ts.discount > 0.0)  # dm_env: 1.0 = truncated
                 metrics = {key: _plain(v) for key, v in env.metrics().items()}
-                out["finished"].append({"env": self.indices[k], **metrics})
+                episode = getattr(env, "episode", None)  # which episode finished: evaluation counts each once
+                ids = {"episode_id": episode.episode_id, "scene": episode.scene} if episode is not None else {}
+                out["finished"].append({"env": self.indices[k], **ids, **metrics})
                 self.reset_one(k)
             else:
                 self.write(k, ts.observation)

@@ -1,7 +1,6 @@
 """Where an environment's episodes come from: sampled on the fly, or a fixed, saved set."""
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 from typing import Sequence
@@ -9,8 +8,12 @@ from typing import Sequence
 import numpy as np
 
 from mjav.cache import content_hash
+from mjav.errors import EpisodeError
 from mjav.paths import cache_dir
-from mjav.scenes.episodes import EPISODES_VERSION, Episode, load_episodes, save_episodes
+from mjav.scenes.episode_sets import (SHIPPED_SPLITS, check_episode_set, read_episode_set, sample_fixed_set,
+                                      shipped_set_path)
+from mjav.scenes.episodes import EPISODES_VERSION, Episode, EpisodeParams, load_episodes, save_episodes
+from mjav.scenes.navgrid import NavGridParams
 
 
 class RandomEpisodes:
@@ -51,11 +54,18 @@ class FixedEpisodes:
 
 
 def fixed_episode_set(scenes: Sequence[str], bundle_for, num_episodes: int, seed: int,
-                      path: str | Path | None = None) -> list[Episode]:
-    """``num_episodes`` episodes spread evenly over ``scenes``, interleaved, cached as JSON."""
+                      path: str | Path | None = None, split: str | None = None) -> list[Episode]:
+    """``num_episodes`` episodes spread evenly over ``scenes``, interleaved.
+
+    ``path`` (a user's set) is read as it is. The val and test splits, on their catalog scenes with
+    the default sampling parameters, read the shipped set (``mjav.scenes.episode_sets``), checked
+    against this machine's scenes; anything else is sampled here and cached as JSON.
+    """
     if path is not None and Path(path).exists():
         return load_episodes(path)[:num_episodes]
     bundles = [bundle_for(s) for s in scenes]
+    if path is None and _uses_shipped_set(split, scenes, bundles):
+        return shipped_episode_set(split, bundle_for, num_episodes)
     key = content_hash([b.scene.digest for b in bundles], num_episodes, seed, EPISODES_VERSION,
                        [vars(b.sampler.params) for b in bundles])
     cached = Path(path) if path is not None else cache_dir("episodes") / f"{key}.json"
@@ -64,8 +74,37 @@ def fixed_episode_set(scenes: Sequence[str], bundle_for, num_episodes: int, seed
             return load_episodes(cached)
         except Exception as exc:  # corrupt cache: rebuilt below
             warnings.warn(f"episode cache {cached} is unreadable ({exc}); rebuilding it", stacklevel=2)
-    per_scene = math.ceil(num_episodes / len(scenes))
-    lists = [b.sampler.sample_many(per_scene, seed * 1000 + i) for i, b in enumerate(bundles)]
-    interleaved = [ep for group in zip(*lists) for ep in group][:num_episodes]
-    save_episodes(cached, interleaved)
-    return interleaved
+    episodes = sample_fixed_set(scenes, [b.sampler for b in bundles], num_episodes, seed)
+    save_episodes(cached, episodes)
+    return episodes
+
+
+def _uses_shipped_set(split: str | None, scenes: Sequence[str], bundles: Sequence) -> bool:
+    """Whether the shipped set of ``split`` is the one asked for: its scenes, default parameters."""
+    if split not in SHIPPED_SPLITS:
+        return False
+    from mjav.scenes.catalog import scene_names  # local: the catalog imports the generator
+
+    return (sorted(scenes) == sorted(scene_names(split))
+            and all(b.sampler.params == EpisodeParams() and b.navgrid.params == NavGridParams() for b in bundles))
+
+
+_CHECKED: dict[tuple, list[Episode]] = {}  # (file, size, mtime, digests) -> its checked episodes
+
+
+def shipped_episode_set(split: str, bundle_for, num_episodes: int) -> list[Episode]:
+    """The first ``num_episodes`` of the shipped set of ``split``, checked against the scenes (once per process)."""
+    from mjav.scenes.generator import GENERATOR_VERSION  # local: the generator is heavy to import
+
+    path = shipped_set_path(split)
+    stat = path.stat() if path.exists() else None
+    key = (str(path), stat and stat.st_size, stat and stat.st_mtime_ns)
+    if key not in _CHECKED:
+        header, episodes = read_episode_set(path)
+        check_episode_set(path, header, episodes, bundle_for, GENERATOR_VERSION)
+        _CHECKED[key] = episodes
+    episodes = _CHECKED[key]
+    if num_episodes > len(episodes):
+        raise EpisodeError(f"num_episodes={num_episodes} but the shipped {split} set {path} holds {len(episodes)}; "
+                           f"ask for at most {len(episodes)} or pass your own set as episodes_path")
+    return episodes[:num_episodes]

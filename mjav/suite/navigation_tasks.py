@@ -5,6 +5,7 @@ from typing import Any, Callable
 
 from mjav.mjcf.build import BuildConfig
 from mjav.robot.controller import ControllerConfig
+from mjav.scenes.episode_sets import split_seed
 from mjav.scenes.episodes import EpisodeParams
 from mjav.sensors.depth import DepthNoise, DepthSensor
 from mjav.sensors.gate import SensorGate
@@ -114,16 +115,12 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
     if sampling == "random":
         source = RandomEpisodes(list(scenes), bundle_for, kw["seed"])
     elif sampling == "fixed":
-        episodes = fixed_episode_set(list(scenes), bundle_for, kw["num_episodes"], seed=_split_seed(kw["split"]),
-                                     path=kw["episodes_path"])
+        episodes = fixed_episode_set(list(scenes), bundle_for, kw["num_episodes"], seed=split_seed(kw["split"]),
+                                     path=kw["episodes_path"], split=kw["split"])
         source = FixedEpisodes(episodes, kw["episode_offset"], kw["episode_stride"])
     else:
         raise ValueError(f"episode_sampling must be 'random' or 'fixed', got {sampling!r}")
     return Environment(task, physics_for, source)
-
-
-def _split_seed(split: str) -> int:
-    return {"train": 1, "val": 2, "test": 3}.get(split, 4)
 
 
 def make(domain: str, task_name: str, kw: dict, env_kw: dict) -> Environment:
