@@ -1,0 +1,140 @@
+"""The shipped val/test episode sets: contents, the loader's checks against the scenes, the script."""
+from __future__ import annotations
+
+import gzip
+import importlib.util
+import json
+import re
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjav import suite
+from mjav.errors import EpisodeError
+from mjav.scenes import episode_sets
+from mjav.scenes.catalog import scene_names
+from mjav.scenes.episode_sets import read_episode_set, shipped_set_path
+from mjav.scenes.generator import GENERATOR_VERSION
+from mjav.suite import episode_source
+from mjav.suite.physics import scene_bundle
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("make_episode_sets", ROOT / "scripts" / "make_episode_sets.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("split", ["val", "test"])
+def test_shipped_sets_hold_1000_balanced_episodes_of_the_split(split: str) -> None:
+    header, episodes = read_episode_set(shipped_set_path(split))
+    names = scene_names(split)
+    assert header["split"] == split and header["generator_version"] == GENERATOR_VERSION
+    assert sorted(header["scenes"]) == sorted(names) and len(episodes) == header["num_episodes"] == 1000
+    assert sorted(Counter(e.scene for e in episodes).values()) == [333, 333, 334]
+    assert sorted(Counter(e.scene for e in episodes[:100]).values()) == [33, 33, 34]  # any prefix is balanced
+    assert len({e.episode_id for e in episodes}) == 1000
+
+
+def test_fixed_sampling_of_val_uses_the_shipped_file() -> None:
+    _, shipped = read_episode_set(shipped_set_path("val"))
+    env = suite.load("apartment", "pointgoal", {"split": "val", "depth_size": 16, "num_episodes": 4,
+                                                "episode_offset": 2})
+    try:
+        env.reset()
+        assert env.episode == shipped[2]
+        env.reset()
+        assert env.episode == shipped[3]
+        env.reset()
+        assert env.episode == shipped[0], "the set holds num_episodes=4 episodes and wraps around"
+    finally:
+        env.close()
+
+
+def _damaged_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, edit) -> Path:
+    """A copy of the shipped test set with ``edit(data)`` applied, read in place of the real one."""
+    data = json.loads(gzip.decompress(shipped_set_path("test").read_bytes()))
+    edit(data)
+    path = tmp_path / "episodes" / "test.json.gz"
+    path.parent.mkdir()
+    path.write_bytes(gzip.compress(json.dumps(data).encode()))
+    monkeypatch.setattr(episode_source, "shipped_set_path", lambda split: tmp_path / "episodes" / f"{split}.json.gz")
+    episode_source._CHECKED.clear()
+    return path
+
+
+def _load_test_set(n: int = 1000):
+    return episode_source.fixed_episode_set(scene_names("test"), scene_bundle, n, seed=3, split="test")
+
+
+def test_a_goal_in_a_wall_names_the_file_and_the_episode(tmp_path, monkeypatch) -> None:
+    def goal_in_wall(data):
+        ep = data["episodes"][7]
+        grid = scene_bundle(ep["scene"]).navgrid
+        wall = np.argwhere(~grid.free)[0]  # a cell the robot cannot touch
+        ep["goal_position"] = grid.to_world(wall).tolist()
+
+    path = _damaged_copy(tmp_path, monkeypatch, goal_in_wall)
+    episode_id = read_episode_set(path)[1][7].episode_id
+    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: episode '{re.escape(episode_id)}'.*goal .* is not on a navigable cell"):
+        _load_test_set()
+
+
+def test_a_wrong_geodesic_distance_names_the_file_and_the_episode(tmp_path, monkeypatch) -> None:
+    def longer(data):
+        data["episodes"][11]["geodesic_distance"] += 0.05  # 5 cm: beyond the 1 cm tolerance
+
+    path = _damaged_copy(tmp_path, monkeypatch, longer)
+    episode_id = read_episode_set(path)[1][11].episode_id
+    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: episode '{re.escape(episode_id)}'.*stored geodesic distance"):
+        _load_test_set()
+
+
+def test_a_file_of_another_generator_version_is_stale_with_the_command_to_fix_it(tmp_path, monkeypatch) -> None:
+    def older(data):
+        data["generator_version"] = "0"
+
+    path = _damaged_copy(tmp_path, monkeypatch, older)
+    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))} is stale.*version 0.*python scripts/make_episode_sets.py"):
+        _load_test_set()
+
+
+def test_a_corrupt_file_is_a_clear_error(tmp_path, monkeypatch) -> None:
+    path = _damaged_copy(tmp_path, monkeypatch, lambda data: None)
+    path.write_bytes(b"not gzip")
+    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: not a valid episode-set file.*make_episode_sets"):
+        _load_test_set()
+
+
+def test_more_episodes_than_shipped_is_a_clear_error() -> None:
+    with pytest.raises(EpisodeError, match="num_episodes=1001 but the shipped test set .* holds 1000"):
+        _load_test_set(1001)
+
+
+def test_other_scenes_or_parameters_sample_their_own_set() -> None:
+    _, shipped = read_episode_set(shipped_set_path("val"))
+    env = suite.load("apartment", "pointgoal", {"split": "val", "depth_size": 16, "num_episodes": 2,
+                                                "max_geodesic": 4.0})
+    try:
+        env.reset()
+        assert env.episode.geodesic_distance <= 4.0 and env.episode != shipped[0]
+    finally:
+        env.close()
+
+
+def test_the_script_is_deterministic_and_writes_what_the_loader_accepts(tmp_path) -> None:
+    make = _script().make_split
+    a = make("val", 30, tmp_path / "a.json.gz")
+    b = make("val", 30, tmp_path / "b.json.gz")
+    assert a.read_bytes() == b.read_bytes()
+    header, episodes = read_episode_set(a)
+    _, shipped = read_episode_set(shipped_set_path("val"))
+    assert header["generator_version"] == GENERATOR_VERSION and len(episodes) == 30
+    # the same sampling as the shipped file: its first 30 (balanced) episodes
+    assert [e.episode_id for e in episodes] == [e.episode_id for e in shipped[:30]]
+    assert episode_sets.SHIPPED_SPLITS == ("val", "test")
