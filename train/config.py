@@ -14,6 +14,7 @@ The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 from __future__ import annotations
 
 import copy
+import math
 import os
 import re
 from pathlib import Path
@@ -33,6 +34,9 @@ class ConfigError(MjavError, ValueError):
 BASE: dict[str, Any] = {
     "preset": None,
     "budget": None,
+    # the training budget in environment frames (all envs, all ranks); runner.max_iterations is derived
+    # from it as ceil(frames / (num_envs x num_steps_per_env x ranks)). None: max_iterations rules.
+    "frames": None,
     "seed": 0,
     "device": "cpu",
     "env": {
@@ -116,6 +120,8 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
         if path[-1] not in node and not free:
             raise ConfigError(f"override {text!r}: unknown key {'.'.join(path)!r}")
         current = node.get(path[-1])
+        if path == ["frames"] and value is not None:
+            value = parse_frames(value)  # "4M", "2.5M", "500k" as well as plain numbers
         if isinstance(current, bool) and isinstance(value, str) and value.lower() in _YAML11_BOOL_WORDS:
             value = value.lower() in ("on", "yes", "y")  # a boolean key: the YAML 1.1 words mean what they say
         if _is_number(current) and not _is_number(value) and value is not None:
@@ -137,8 +143,69 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
     cfg = merge(merge(BASE, AGENTS[agent]), BUDGETS[budget])
     cfg["preset"], cfg["budget"] = agent, budget
     cfg = apply_overrides(cfg, overrides or [])
+    cfg = resolve_budget(cfg, explicit_iterations=sets_iterations(overrides or []))
     validate(cfg)
     return cfg
+
+
+_FRAME_UNITS = {"": 1, "k": 10**3, "m": 10**6, "g": 10**9}
+_FRAMES = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)(?:[eE]([+]?\d+))?\s*([kKmMgG]?)\s*$")
+
+
+def parse_frames(value: Any) -> int:
+    """A frame count: ``4000000``, ``4_000_000``, ``4M``, ``2.5M``, ``500k``, ``1e6``; ConfigError otherwise."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        frames = value
+    else:
+        match = _FRAMES.match(str(value).replace("_", "")) if isinstance(value, (str, float)) else None
+        if match is None:
+            raise ConfigError(f"frames={value!r} is not a frame count; write e.g. 4000000, 4M, 2.5M or 500k")
+        number = float(match.group(1)) * 10 ** int(match.group(2) or 0) * _FRAME_UNITS[match.group(3).lower()]
+        frames = round(number)
+        if abs(number - frames) > 1e-6 * max(number, 1):
+            raise ConfigError(f"frames={value!r} is not a whole number of frames")
+    if frames < 1:
+        raise ConfigError(f"frames must be at least 1, got {value!r}")
+    return int(frames)
+
+
+def sets_iterations(overrides: list[str]) -> bool:
+    """Whether ``--set``-style overrides give runner.max_iterations explicitly (it then wins over frames)."""
+    return any(parse_override(o)[0] == ["runner", "max_iterations"] for o in overrides)
+
+
+def frames_per_iteration(cfg: dict) -> int:
+    """Frames one PPO iteration collects: envs x rollout steps x ranks (torchrun's WORLD_SIZE)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    return resolved_num_envs(cfg) * int(cfg["runner"]["num_steps_per_env"]) * world
+
+
+def resolve_budget(cfg: dict, explicit_iterations: bool = False) -> dict:
+    """Derive runner.max_iterations from ``frames`` (or, when iterations are explicit, frames from them).
+
+    ``env.num_envs`` is pinned to its resolved value so that the saved config, and a resumed run on
+    another machine, keep the batch the iteration count was derived with.
+    """
+    cfg = copy.deepcopy(cfg)
+    cfg["env"]["num_envs"] = resolved_num_envs(cfg)
+    per_iteration = frames_per_iteration(cfg)
+    if explicit_iterations or cfg.get("frames") is None:
+        iterations = cfg["runner"]["max_iterations"]
+        if not isinstance(iterations, int) or iterations < 1:
+            raise ConfigError(f"runner.max_iterations must be a positive integer, got {iterations!r}")
+        cfg["frames"] = iterations * per_iteration
+    else:
+        cfg["frames"] = parse_frames(cfg["frames"])
+        cfg["runner"]["max_iterations"] = math.ceil(cfg["frames"] / per_iteration)
+    return cfg
+
+
+def describe_budget(cfg: dict) -> str:
+    """One line: the frame budget and the iterations it takes."""
+    runner, per_iteration = cfg["runner"], frames_per_iteration(cfg)
+    return (f"budget {cfg['frames']:,} frames = {runner['max_iterations']} iterations x {per_iteration:,} frames "
+            f"({cfg['env']['num_envs']} envs x {runner['num_steps_per_env']} steps"
+            f"{' x ' + os.environ['WORLD_SIZE'] + ' ranks' if int(os.environ.get('WORLD_SIZE', '1')) > 1 else ''})")
 
 
 #: Default envs per CPU core. The policy then acts on batches of 16 on 2 cores: 0.48 ms/frame against
@@ -179,6 +246,8 @@ def validate(cfg: dict) -> None:
         )
     if not shared and critic == _SHARED_CRITIC:
         raise ConfigError(f"critic {_SHARED_CRITIC!r} needs runner.algorithm.share_cnn_encoders=True")
+    if cfg.get("frames") is not None:
+        parse_frames(cfg["frames"])
     for key in ("num_steps_per_env", "max_iterations", "save_interval", "log_interval"):
         if not isinstance(runner[key], int) or runner[key] < 1:
             raise ConfigError(f"runner.{key} must be a positive integer, got {runner[key]!r}")

@@ -2,7 +2,8 @@
 
     mjav-train --preset audiopointgoal                  # the seed's scale, 8 envs per CPU core
     mjav-train --preset pointgoal --budget quick --eval 100   # ~10 min on 2 cores, then trained vs random
-    mjav-train --resume runs/pointgoal/quick_s0         # continue the latest checkpoint of a run
+    mjav-train --preset pointgoal --frames 4M           # a budget in env frames (also 4000000, 2.5M, 500k)
+    mjav-train --resume runs/pointgoal/quick_s0         # continue the latest checkpoint to the run's frames
     mjav-train --preset scheduled --set runner.algorithm.entropy_coef=0.05 --set env.num_envs=8
     torchrun --standalone --nproc_per_node=4 -m train.ppo --preset audiopointgoal --device cuda   # 4 GPUs
 
@@ -21,8 +22,8 @@ import numpy as np
 import torch
 
 from mjav.envs.vec import MjavVecEnv, SuiteEnvFactory
-from train.config import (ConfigError, apply_overrides, build_config, load_config, resolved_num_envs, save_config,
-                          validate)
+from train.config import (ConfigError, apply_overrides, build_config, describe_budget, load_config, parse_frames,
+                          resolve_budget, resolved_num_envs, save_config, sets_iterations, validate)
 from train.constrained import LagrangianEnergy
 from train.presets import AGENTS, BUDGETS
 from train.runner import MjavRunner
@@ -141,7 +142,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="config override, e.g. runner.algorithm.entropy_coef=0.1 (repeatable)")
     p.add_argument("--seed", type=int, help="run seed (default 0)")
     p.add_argument("--device", help="cpu or cuda[:N]; under torchrun 'cuda' means cuda:LOCAL_RANK")
-    p.add_argument("--iterations", type=int, help="total PPO iterations (runner.max_iterations)")
+    p.add_argument("--frames", help="training budget in env frames: 4000000, 4M, 2.5M, 500k (default: the budget's)")
+    p.add_argument("--iterations", type=int, help="total PPO iterations instead of --frames (runner.max_iterations)")
     p.add_argument("--num-envs", type=int, help="parallel environments (default: 8 per core, in one worker process per core)")
     p.add_argument("--log-dir", default="runs", help="root of run folders (default runs/)")
     p.add_argument("--run-name", help="run folder name (default <budget>_s<seed>)")
@@ -155,6 +157,10 @@ def _cli_overrides(args: argparse.Namespace) -> list[str]:
     if args.device == "cuda" and int(os.environ.get("WORLD_SIZE", "1")) > 1:
         args.device = f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}"  # torchrun: one GPU per rank
     out = list(args.overrides)
+    if args.frames is not None:
+        if args.iterations is not None:
+            raise ConfigError("give --frames or --iterations, not both")
+        out.append(f"frames={parse_frames(args.frames)}")
     for flag, key in (("seed", "seed"), ("device", "device"), ("iterations", "runner.max_iterations"),
                       ("num_envs", "env.num_envs")):
         value = getattr(args, flag)
@@ -171,11 +177,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.resume:
             ckpt = latest_checkpoint(args.resume)
             run_dir = ckpt.parent
-            cfg = apply_overrides(load_config(run_dir / "config.yaml"), _cli_overrides(args))
+            overrides = _cli_overrides(args)
+            cfg = resolve_budget(apply_overrides(load_config(run_dir / "config.yaml"), overrides),
+                                 explicit_iterations=sets_iterations(overrides))  # the run's frames, its batch
             validate(cfg)
         else:
             cfg = build_config(args.preset, args.budget, _cli_overrides(args))
             run_dir = Path(args.log_dir) / args.preset / (args.run_name or f"{args.budget}_s{cfg['seed']}")
+        print(describe_budget(cfg))
         train(cfg, run_dir, resume=ckpt)
     except ConfigError as exc:
         raise SystemExit(f"mjav-train: {exc}") from None
