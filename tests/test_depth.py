@@ -44,3 +44,35 @@ def test_depth_noise_is_seeded_and_grows_with_depth(physics):
     assert np.array_equal(a, b)
     err = np.abs(a - clean)[..., 0]
     assert err[32:40, 24:40].mean() > 2 * err[-3:].mean()  # the wall 5 m away is noisier than the floor 1.5 m away
+
+
+def _noisy_env(scene, path, seed, offset):
+    from mjav import suite
+
+    return suite.load("apartment", "pointgoal", {
+        "scene": scene, "split": "test", "episodes_path": str(path), "num_episodes": 2, "seed": seed,
+        "episode_offset": offset, "depth_size": 32, "depth_noise": {"sigma_base": 0.05}})
+
+
+def test_depth_noise_is_per_episode_whatever_env_or_order_runs_it(open_room, tmp_path):
+    from mjav.scenes.episodes import Episode, save_episodes
+
+    path = tmp_path / "episodes.json"
+    save_episodes(path, [Episode("e0", "open_room", (1.0, 2.0), 0.0, (4.0, 2.0), 0, 3.0, 3.0),
+                         Episode("e1", "open_room", (1.5, 1.5), 0.5, (4.0, 2.0), 0, 2.5, 2.5)])
+    a = _noisy_env(open_room, path, seed=0, offset=0)  # runs e0, then e1
+    b = _noisy_env(open_room, path, seed=7, offset=1)  # another env seed, runs e1, then e0
+    try:
+        a0 = [a.reset().observation["depth"], a.step(2).observation["depth"]]
+        a1 = a.reset().observation["depth"]
+        b1 = b.reset().observation["depth"]
+        b0 = [b.reset().observation["depth"], b.step(2).observation["depth"]]
+        assert a.episode.episode_id == "e1" and b.episode.episode_id == "e0"
+        assert np.array_equal(a1, b1)
+        assert np.array_equal(a0[0], b0[0]) and np.array_equal(a0[1], b0[1]), "the stream continues identically"
+        again = a.reset().observation["depth"]  # e0 again in env a (the set wraps): the same noise again
+        assert np.array_equal(again, a0[0])
+        assert not np.array_equal(a0[0], a0[1]), "each frame draws new noise"
+    finally:
+        a.close()
+        b.close()

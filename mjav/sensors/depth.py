@@ -1,6 +1,7 @@
 """Forward depth camera rendered offscreen by MuJoCo (EGL / OSMesa when headless)."""
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import dm_env
@@ -53,12 +54,23 @@ class DepthSensor:
         self._option.geomgroup[GROUP_SCENE_VISUAL] = 1  # never the robot itself or the colliders
         self._camera = model.camera(DEPTH_CAMERA).id
         self.noise = noise
+        self._seed = int(seed)
         self._rng = np.random.default_rng(seed)
         self.render_calls = 0
 
     def seed(self, seed: int) -> None:
-        """Reseed the noise generator (called at each episode reset)."""
+        """Reseed the noise generator (and the base seed of the per-episode streams)."""
+        self._seed = int(seed)
         self._rng = np.random.default_rng(seed)
+
+    def set_episode(self, episode) -> None:
+        """Start the episode's own noise stream, from the sensor's seed and the episode's id.
+
+        Called by the task at each reset, so an episode's noisy depth is the same whichever env runs
+        it and whatever ran before it (an evaluation with noise is reproducible episode by episode).
+        """
+        digest = hashlib.sha256(str(episode.episode_id).encode()).digest()
+        self._rng = np.random.default_rng([self._seed, int.from_bytes(digest[:8], "little")])
 
     def observation_spec(self) -> dm_env.specs.Array:
         return dm_env.specs.BoundedArray((self.height, self.width, 1), np.float32, 0.0, self.max_depth, name="depth")

@@ -23,6 +23,8 @@ COMMON_DEFAULTS: dict[str, Any] = dict(
     scene=None, split="train", seed=0, episode_sampling=None, num_episodes=1000, episode_offset=0,
     episode_stride=1, episodes_path=None, max_steps=500, success_distance=0.2, slack_reward=-0.01,
     success_reward=10.0, depth_size=128, depth_noise=None, sound="telephone",
+    # the depth noise's seed: with the episode id it seeds each episode's noise, the same in every env
+    depth_noise_seed=0,
     path=None, up_axis="z", scale=1.0, num_goals=48, min_geodesic=1.0, max_geodesic=12.0,
     energy_profile=None, encoder_flops=None, energy_budget=None, energy_budget_scope="depth",
     energy_reward_scale=0.0,
@@ -96,7 +98,7 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
 
     sensors: dict[str, Callable] = {}
     if depth:
-        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["seed"])
+        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["depth_noise_seed"])
     if audio:
         sensors["spectrogram"] = _audio_factory(kw)
     gates = {}
