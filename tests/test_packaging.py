@@ -20,3 +20,10 @@ def test_assets_resolve():
 
     assert (ASSETS_DIR / "energy").is_dir()
     assert asset("energy", "jetson_orin_nano.yaml").is_file()
+
+
+def test_the_evaluation_episode_sets_are_shipped():
+    # assets/ ships whole (package-data "**/*"): the val/test sets travel in the wheel (checked with pip wheel)
+    from mjav.paths import asset
+
+    assert asset("episodes", "val.json.gz").is_file() and asset("episodes", "test.json.gz").is_file()
