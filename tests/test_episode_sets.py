@@ -41,10 +41,14 @@ def test_shipped_sets_hold_1000_balanced_episodes_of_the_split(split: str) -> No
     assert len({e.episode_id for e in episodes}) == 1000
 
 
+def _val_env(**kw):
+    """A val-split pointgoal env with fixed episodes, and the shipped val set."""
+    env = suite.load("apartment", "pointgoal", {"split": "val", "depth_size": 16, **kw})
+    return env, read_episode_set(shipped_set_path("val"))[1]
+
+
 def test_fixed_sampling_of_val_uses_the_shipped_file() -> None:
-    _, shipped = read_episode_set(shipped_set_path("val"))
-    env = suite.load("apartment", "pointgoal", {"split": "val", "depth_size": 16, "num_episodes": 4,
-                                                "episode_offset": 2})
+    env, shipped = _val_env(num_episodes=4, episode_offset=2)
     try:
         env.reset()
         assert env.episode == shipped[2]
@@ -72,26 +76,21 @@ def _load_test_set(n: int = 1000):
     return episode_source.fixed_episode_set(scene_names("test"), scene_bundle, n, seed=3, split="test")
 
 
-def test_a_goal_in_a_wall_names_the_file_and_the_episode(tmp_path, monkeypatch) -> None:
-    def goal_in_wall(data):
-        ep = data["episodes"][7]
-        grid = scene_bundle(ep["scene"]).navgrid
-        wall = np.argwhere(~grid.free)[0]  # a cell the robot cannot touch
-        ep["goal_position"] = grid.to_world(wall).tolist()
-
-    path = _damaged_copy(tmp_path, monkeypatch, goal_in_wall)
-    episode_id = read_episode_set(path)[1][7].episode_id
-    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: episode '{re.escape(episode_id)}'.*goal .* is not on a navigable cell"):
-        _load_test_set()
+def _goal_in_wall(ep: dict) -> None:
+    grid = scene_bundle(ep["scene"]).navgrid
+    ep["goal_position"] = grid.to_world(np.argwhere(~grid.free)[0]).tolist()  # a cell the robot cannot touch
 
 
-def test_a_wrong_geodesic_distance_names_the_file_and_the_episode(tmp_path, monkeypatch) -> None:
-    def longer(data):
-        data["episodes"][11]["geodesic_distance"] += 0.05  # 5 cm: beyond the 1 cm tolerance
+def _longer(ep: dict) -> None:
+    ep["geodesic_distance"] += 0.05  # 5 cm: beyond the 1 cm tolerance
 
-    path = _damaged_copy(tmp_path, monkeypatch, longer)
-    episode_id = read_episode_set(path)[1][11].episode_id
-    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: episode '{re.escape(episode_id)}'.*stored geodesic distance"):
+
+@pytest.mark.parametrize("index, damage, message", [(7, _goal_in_wall, r"goal .* is not on a navigable cell"),
+                                                     (11, _longer, r"stored geodesic distance")])
+def test_a_damaged_episode_names_the_file_and_the_episode(tmp_path, monkeypatch, index, damage, message) -> None:
+    path = _damaged_copy(tmp_path, monkeypatch, lambda data: damage(data["episodes"][index]))
+    episode_id = read_episode_set(path)[1][index].episode_id
+    with pytest.raises(EpisodeError, match=rf"{re.escape(str(path))}: episode '{re.escape(episode_id)}'.*{message}"):
         _load_test_set()
 
 
@@ -117,9 +116,7 @@ def test_more_episodes_than_shipped_is_a_clear_error() -> None:
 
 
 def test_other_scenes_or_parameters_sample_their_own_set() -> None:
-    _, shipped = read_episode_set(shipped_set_path("val"))
-    env = suite.load("apartment", "pointgoal", {"split": "val", "depth_size": 16, "num_episodes": 2,
-                                                "max_geodesic": 4.0})
+    env, shipped = _val_env(num_episodes=2, max_geodesic=4.0)
     try:
         env.reset()
         assert env.episode.geodesic_distance <= 4.0 and env.episode != shipped[0]
