@@ -5,6 +5,7 @@ from typing import Any, Callable
 
 from mjav.mjcf.build import BuildConfig
 from mjav.robot.controller import ControllerConfig
+from mjav.scenes.episode_sets import split_seed
 from mjav.scenes.episodes import EpisodeParams
 from mjav.sensors.depth import DepthNoise, DepthSensor
 from mjav.sensors.gate import SensorGate
@@ -22,6 +23,8 @@ COMMON_DEFAULTS: dict[str, Any] = dict(
     scene=None, split="train", seed=0, episode_sampling=None, num_episodes=1000, episode_offset=0,
     episode_stride=1, episodes_path=None, max_steps=500, success_distance=0.2, slack_reward=-0.01,
     success_reward=10.0, depth_size=128, depth_noise=None, sound="telephone",
+    # the depth noise's seed: with the episode id it seeds each episode's noise, the same in every env
+    depth_noise_seed=0,
     path=None, up_axis="z", scale=1.0, num_goals=48, min_geodesic=1.0, max_geodesic=12.0,
     energy_profile=None, encoder_flops=None, energy_budget=None, energy_budget_scope="depth",
     energy_reward_scale=0.0,
@@ -95,7 +98,7 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
 
     sensors: dict[str, Callable] = {}
     if depth:
-        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["seed"])
+        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["depth_noise_seed"])
     if audio:
         sensors["spectrogram"] = _audio_factory(kw)
     gates = {}
@@ -114,16 +117,12 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
     if sampling == "random":
         source = RandomEpisodes(list(scenes), bundle_for, kw["seed"])
     elif sampling == "fixed":
-        episodes = fixed_episode_set(list(scenes), bundle_for, kw["num_episodes"], seed=_split_seed(kw["split"]),
-                                     path=kw["episodes_path"])
+        episodes = fixed_episode_set(list(scenes), bundle_for, kw["num_episodes"], seed=split_seed(kw["split"]),
+                                     path=kw["episodes_path"], split=kw["split"])
         source = FixedEpisodes(episodes, kw["episode_offset"], kw["episode_stride"])
     else:
         raise ValueError(f"episode_sampling must be 'random' or 'fixed', got {sampling!r}")
     return Environment(task, physics_for, source)
-
-
-def _split_seed(split: str) -> int:
-    return {"train": 1, "val": 2, "test": 3}.get(split, 4)
 
 
 def make(domain: str, task_name: str, kw: dict, env_kw: dict) -> Environment:
