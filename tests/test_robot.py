@@ -2,6 +2,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjav.energy import WheelEnergyMeter
 from mjav.mjcf.build import build_model
 from mjav.robot.base import RobotConfig
 from mjav.robot.controller import WheelController
@@ -68,3 +69,35 @@ def test_blocked_robot_can_back_away(room):
         ctrl.execute(data, 0.0, np.deg2rad(10))
     res = ctrl.execute(data, 0.5, 0.0)
     assert not res.blocked and res.displacement == pytest.approx(0.5, abs=0.03)
+
+
+class _PerStepMeter:
+    """Reference: every ``mj_step`` (whatever its ``nstep``) is run one physics step at a time, and the
+    wheel-joint torque (``qfrc_actuator``) and speed of each step are metered."""
+
+    def __init__(self, model):
+        self.dofs = [model.joint(f"wheel_{s}").dofadr[0] for s in ("left", "right")]
+        self.meter = WheelEnergyMeter()
+        self.step = mujoco.mj_step
+
+    def __call__(self, m, d, nstep=1):
+        for _ in range(nstep):
+            self.step(m, d)
+            self.meter.add(d.qfrc_actuator[self.dofs], d.qvel[self.dofs], m.opt.timestep)
+
+
+@pytest.mark.parametrize("start, forward, turn", [
+    ((1.0, 1.5, 0.0), 0.5, 0.0),                 # forward in the open
+    ((1.5, 2.0, 0.0), 0.0, np.deg2rad(10)),      # turn in place
+    ((2.6, 1.5, 0.0), 0.5, 0.0),                 # forward into the wall at x = 2.95: blocked
+])
+def test_wheel_energy_is_integrated_over_every_physics_step(room, monkeypatch, start, forward, turn):
+    # sampling once per 5-step chunk read copper loss 19 % low on a forward (the chunk-start peaks)
+    data, ctrl = _robot(room, *start)
+    reference = _PerStepMeter(room[0])
+    monkeypatch.setattr(mujoco, "mj_step", reference)
+    res = ctrl.execute(data, forward, turn)
+    assert res.blocked == (start[0] == 2.6)
+    assert res.wheel_torque_sq == pytest.approx(reference.meter.torque_sq_s, rel=0.01)
+    assert res.wheel_mech_energy == pytest.approx(reference.meter.abs_work_j, rel=0.01)
+    assert reference.meter.torque_sq_s > 0 and reference.meter.abs_work_j > 0

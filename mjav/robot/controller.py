@@ -1,8 +1,8 @@
 """Low-level wheel controller: executes one discrete action by driving the two wheels.
 
 Each wheel has an integrated-velocity servo (its activation is a target angle that integrates the
-commanded speed). An action is two phases, each a single ``mj_step(..., nstep=k)`` call chunked only
-to sample power and check for completion, so no Python runs per physics step:
+commanded speed). An action is two phases, stepped in chunks of ``chunk_steps`` physics steps between
+completion checks; the wheels' power is integrated over every physics step (``_advance``):
 
 1. profile: move the targets along a trapezoidal speed profile (acceleration and speed limits),
    one speed per chunk of physics steps chosen so the targets land exactly on the wheel rotation
@@ -35,7 +35,7 @@ class ControllerConfig:
     acceleration: float = 2.0  # m/s^2, wheel rim acceleration limit (copper loss grows with it)
     settle_time: float = 0.4  # s, longest time given to settle on target
     wheel_tolerance: float = 0.05  # rad, wheel angle error that counts as on target (2.5 mm at the rim)
-    chunk_steps: int = 5  # physics steps between power samples / completion checks
+    chunk_steps: int = 5  # physics steps between speed updates / completion checks
     stop_duration: float = 0.2  # s, the decision period charged to a stop action
     blocked_fraction: float = 0.8  # below this fraction of the commanded motion, the action was blocked
     stall_error: float = 0.5  # rad the wheels may lag their targets before the motors are cut (stall)
@@ -100,6 +100,9 @@ class WheelController:
         # a velocity-tracking servo lags its target by kv / kp * speed in steady state
         self._servo_lag = -model.actuator_biasprm[self._act, 2] / model.actuator_gainprm[self._act, 0]
         self.dt = float(model.opt.timestep)
+        # per-step torques and speeds of one chunk, summed after it (one numpy reduction per chunk)
+        self._tau_buf = np.zeros((self.cfg.chunk_steps, 2))
+        self._omega_buf = np.zeros((self.cfg.chunk_steps, 2))
 
     # ------------------------------------------------------------------ pose helpers
     def pose(self, data: mujoco.MjData) -> tuple[float, float, float]:
@@ -123,7 +126,7 @@ class WheelController:
 
     def execute(self, data: mujoco.MjData, forward: float, turn: float) -> MotionResult:
         """Move the base ``forward`` metres or turn it ``turn`` radians (one of them zero)."""
-        cfg, m = self.cfg, self.model
+        cfg = self.cfg
         x0, y0, yaw0 = self.pose(data)
         if forward == 0.0 and turn == 0.0:
             return MotionResult(0.0, 0.0, cfg.stop_duration, False, False, 0.0, 0.0, 0)
@@ -140,9 +143,8 @@ class WheelController:
         steps, stalled = 0, False
         for fraction in fractions:
             data.ctrl[self._act] = delta * (fraction / chunk_time)  # targets advance by delta * fraction
-            mujoco.mj_step(m, data, nstep=cfg.chunk_steps)
+            self._advance(data, cfg.chunk_steps, energy)
             steps += cfg.chunk_steps
-            energy += self._power(data) * chunk_time
             collided = collided or self._touching(data)
             # a wheel far behind its target is stalled against an obstacle: cut the motors, as a
             # motor driver's stall protection would, instead of pushing at stall current
@@ -157,9 +159,8 @@ class WheelController:
         settled = 0
         while settled < settle_max and not self._on_target(data, target):
             k = min(cfg.chunk_steps, settle_max - settled)
-            mujoco.mj_step(m, data, nstep=k)
+            self._advance(data, k, energy)
             settled += k
-            energy += self._power(data) * k * self.dt
             collided = collided or self._touching(data)
         steps += settled
         # drop what the servos could not reach (blocked): the next action starts from here
@@ -179,11 +180,21 @@ class WheelController:
         err = np.abs(data.qpos[self._wheel_q] - target).max()
         return bool(err < self.cfg.wheel_tolerance and np.abs(data.qvel[self._wheel_v]).max() < 1.0)
 
-    def _power(self, data: mujoco.MjData) -> np.ndarray:
-        """[|mechanical power|, torque^2] summed over both wheels at this instant."""
-        tau = data.actuator_force[self._act]
-        omega = data.qvel[self._wheel_v]
-        return np.array([np.abs(tau * omega).sum(), (tau * tau).sum()])
+    def _advance(self, data: mujoco.MjData, k: int, energy: np.ndarray) -> None:
+        """Step ``k`` physics steps, adding ``[sum |tau*omega| dt, sum tau^2 dt]`` over both wheels to ``energy``.
+
+        Every step counts: sampling once per 5-step chunk missed the torque peaks at the chunk starts
+        (copper loss -19 %, mechanical work -5 % on a 0.5 m forward). ``actuator_force`` after a step
+        is the torque applied during it, ``qvel`` the velocity that moved the wheel in it.
+        """
+        m, force, qvel = self.model, data.actuator_force, data.qvel
+        tau, omega = self._tau_buf[:k], self._omega_buf[:k]
+        for i in range(k):
+            mujoco.mj_step(m, data)
+            tau[i] = force[self._act]
+            omega[i] = qvel[self._wheel_v]
+        energy[0] += float(np.abs(tau * omega).sum()) * self.dt
+        energy[1] += float((tau * tau).sum()) * self.dt
 
     def _touching(self, data: mujoco.MjData) -> bool:
         if data.ncon == 0:
