@@ -266,3 +266,30 @@ def test_polar_pointgoal_encoding_feeds_distance_and_bearing() -> None:
     assert torch.allclose(feats[:, -4:-1], expected)  # vector groups in order: pointgoal (polar), depth_on
     with pytest.raises(ValueError, match="pointgoal_encoding"):
         MultimodalTrunk(obs, KEYS, pointgoal_encoding="log")
+
+
+def _conv_out(size: int, kernel: int, stride: int) -> int:
+    return (size - kernel) // stride + 1
+
+
+def test_policy_reports_its_own_encoder_flops_default_and_small() -> None:
+    from mjav.suite.energy_hook import reference_encoder_flops
+
+    obs = make_obs(1, hw=128)
+    dist = {"class_name": "train.distributions:CategoricalDistribution"}
+    default = MultimodalRecurrentPolicy(obs, {"actor": KEYS}, "actor", 4, distribution_cfg=dist)
+    # by hand: depth 128 -> 31 -> 14 -> 6 (strides 4/2/2), spectrogram 65x26 -> 31x11 -> 15x5 -> 13x3; 2 FLOPs/MAC
+    depth = 2 * (31 * 31 * 32 * 8 * 8 * 1 + 14 * 14 * 64 * 4 * 4 * 32 + 6 * 6 * 64 * 3 * 3 * 64 + 64 * 6 * 6 * 512)
+    audio = 2 * (31 * 11 * 32 * 5 * 5 * 2 + 15 * 5 * 64 * 3 * 3 * 32 + 13 * 3 * 64 * 3 * 3 * 64 + 64 * 13 * 3 * 512)
+    core = 2 * 3 * (1027 * 512 + 512 * 512) + 2 * 512 * 4  # GRU(512 + 512 + pointgoal 2 + depth_on 1) + actor head
+    assert default.encoder_flops() == {"depth": depth, "spectrogram": audio, "core": core}
+    assert depth == 21_794_816
+    # the energy model's fallback for scripted policies is this same default layout
+    assert reference_encoder_flops(vector_dim=3, num_actions=4) == default.encoder_flops()
+
+    small_obs = make_obs(1, hw=40)
+    small = MultimodalRecurrentPolicy(small_obs, {"actor": ["depth", "pointgoal"]}, "actor", 8, encoder_dim=16,
+                                      rnn_hidden_dim=8, distribution_cfg=dist)
+    h = _conv_out(_conv_out(_conv_out(40, 8, 4), 4, 2), 3, 2)  # 40 -> 9 -> 3 -> 1
+    d_small = 2 * (9 * 9 * 32 * 64 + 3 * 3 * 64 * 16 * 32 + h * h * 64 * 9 * 64 + 64 * h * h * 16)
+    assert small.encoder_flops() == {"depth": d_small, "core": 2 * 3 * (18 * 8 + 8 * 8) + 2 * 8 * 8}

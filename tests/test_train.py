@@ -130,3 +130,25 @@ def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
     assert cfg["env"]["task_kwargs"]["spectrogram_table"] == "off"
     assert cfg["runner"]["check_for_nan"] is False
     assert build_config("pointgoal", "test", ["runner.check_for_nan=no"])["runner"]["check_for_nan"] is False
+
+
+def test_env_is_charged_the_trained_models_own_flops(run: Path) -> None:
+    from mjav.suite.energy_hook import reference_encoder_flops
+    from train.eval import build_policy
+
+    cfg = load_config(run / "config.yaml")
+    env = make_env(cfg, num_envs=1)
+    try:
+        policy = build_policy(cfg, env.get_observations(), env.num_actions, None, "cpu")
+        charged = env.cfg["task_kwargs"]["encoder_flops"]
+    finally:
+        env.close()
+    assert charged == policy.encoder_flops() and set(charged) == {"depth", "core"}
+    assert charged["depth"] < reference_encoder_flops()["depth"]  # the test preset's tiny CNN, not the 512-unit one
+    explicit = {"depth": 5, "core": 7}  # a config that sets the counts keeps them
+    cfg["env"]["task_kwargs"] = {**(cfg["env"]["task_kwargs"] or {}), "encoder_flops": explicit}
+    env = make_env(cfg, num_envs=1)
+    try:
+        assert env.cfg["task_kwargs"]["encoder_flops"] == explicit
+    finally:
+        env.close()

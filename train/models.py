@@ -117,6 +117,7 @@ class MultimodalTrunk(nn.Module):
         self.groups = list(groups)
         self.depth_key, self.gate_key, self.depth_scale = depth_key, gate_key, 1.0 / depth_max
         self.image_keys: list[str] = []
+        self.image_shapes: dict[str, tuple[int, ...]] = {}  # (C, H, W) per image key, for encoder_flops
         self.vector_keys: list[str] = []
         self.encoders = nn.ModuleDict()
         feature_dim = 0
@@ -139,6 +140,7 @@ class MultimodalTrunk(nn.Module):
                     f"(C, H, W) and 1-D vectors are supported"
                 )
             self.image_keys.append(key)
+            self.image_shapes[key] = shape
             feature_dim += encoder_dim
         self.gated = depth_key in self.image_keys and gate_key in obs.keys()
         self.no_depth = nn.Parameter(torch.zeros(encoder_dim)) if self.gated else None
@@ -343,6 +345,20 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
             self.head = nn.Linear(rnn_hidden_dim, output_dim)
             nn.init.orthogonal_(self.head.weight)
             nn.init.zeros_(self.head.bias)
+
+    def encoder_flops(self) -> dict[str, int]:
+        """FLOPs of one observation on the robot (batch 1), by ``mjav.energy.count_flops``: each image
+        encoder by its observation key, and ``"core"``: one recurrent step and this model's head.
+
+        These are the task kwarg ``encoder_flops`` the trainer and ``mjav-eval`` pass to the env.
+        """
+        from mjav.energy import CORE, count_flops
+
+        trunk = self.trunk
+        flops = {k: count_flops(trunk.encoders[k], torch.zeros(1, *trunk.image_shapes[k])) for k in trunk.image_keys}
+        flops[CORE] = (count_flops(trunk.rnn.rnn, torch.zeros(1, 1, trunk.feature_dim))
+                       + count_flops(self.head, torch.zeros(1, trunk.hidden_dim)))
+        return flops
 
     @property
     def cnns(self) -> MultimodalTrunk:

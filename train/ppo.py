@@ -24,6 +24,7 @@ from mjav.envs.vec import MjavVecEnv, SuiteEnvFactory
 from train.config import (ConfigError, apply_overrides, build_config, load_config, resolved_num_envs, save_config,
                           validate)
 from train.constrained import LagrangianEnergy
+from train.flops import with_model_flops
 from train.presets import AGENTS, BUDGETS
 from train.runner import MjavRunner
 
@@ -66,9 +67,12 @@ def prepare_scenes(cfg: dict, split: str) -> None:
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,
              episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
-    """The config's MjavVecEnv (energy tracked when the config has a constraint)."""
+    """The config's MjavVecEnv (energy tracked when the config has a constraint); each observation is
+    charged the FLOPs of the config's own actor unless ``env.task_kwargs.encoder_flops`` sets them."""
+    prepare_scenes(cfg, split or cfg["env"]["split"])
+    if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
+        cfg = with_model_flops(cfg, split)
     e = cfg["env"]
-    prepare_scenes(cfg, split or e["split"])
     constraint = cfg.get("constraint")
     return MjavVecEnv(
         env_factory(cfg, split, episode_stride), num_envs=num_envs or resolved_num_envs(cfg),

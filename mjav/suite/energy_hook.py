@@ -24,13 +24,22 @@ def conv_stack_flops(in_shape: tuple[int, int, int], layers: list[tuple[int, int
     return flops + 2 * c * h * w * out_features
 
 
-def reference_encoder_flops(depth_size: int = 128, hidden: int = 512) -> dict[str, int]:
-    """FLOPs of the seed's policy (SoundSpaces' encoders, GRU) when the trainer does not pass its own."""
-    depth = conv_stack_flops((1, depth_size, depth_size), [(32, 8, 4), (64, 4, 2), (64, 3, 1)], 512)
-    audio = conv_stack_flops((2, 65, 26), [(32, 5, 2), (64, 3, 2), (64, 3, 1)], 512)
-    gru_in = 512 + 512 + 2 + 1
-    core = 2 * 3 * (gru_in * hidden + hidden * hidden) + 2 * hidden * 9
-    return {"depth": depth, "spectrogram": audio, CORE: core}
+def reference_encoder_flops(depth_size: int = 128, hidden: int = 512, sensors: tuple[str, ...] = ("depth", "spectrogram"),
+                            vector_dim: int = 3, num_actions: int = 4) -> dict[str, int]:
+    """FLOPs of the default policy (``train/models.py``: SoundSpaces-style encoders, a GRU, an actor head),
+    charged when the trainer or evaluator does not pass the counts of the model it runs (scripted policies).
+
+    ``sensors`` are the image observations it encodes (512 features each), ``vector_dim`` the width of the
+    1-D observations fed to the GRU as they are (pointgoal 2, depth_on 1, energy_budget 1).
+    """
+    flops = {}
+    if "depth" in sensors:  # strides 4/2/2 as train.models.DEPTH_LAYOUT (6x6 after conv 3 at 128^2)
+        flops["depth"] = conv_stack_flops((1, depth_size, depth_size), [(32, 8, 4), (64, 4, 2), (64, 3, 2)], 512)
+    if "spectrogram" in sensors:  # the small layout (train.models.AUDIO_LAYOUT_SMALL): 26 bins < 30
+        flops["spectrogram"] = conv_stack_flops((2, 65, 26), [(32, 5, 2), (64, 3, 2), (64, 3, 1)], 512)
+    gru_in = 512 * len(flops) + vector_dim
+    flops[CORE] = 2 * 3 * (gru_in * hidden + hidden * hidden) + 2 * hidden * num_actions
+    return flops
 
 
 class TaskEnergy:
@@ -104,10 +113,15 @@ class TaskEnergy:
 
 
 def energy_factory(profile: str | None, sensors: list[str], encoder_flops: Mapping[str, int] | None,
-                   depth_size: int, budget: float | None, budget_scope: str) -> Callable:
-    """A factory physics -> TaskEnergy (one account per scene's physics, like the sensors)."""
+                   depth_size: int, budget: float | None, budget_scope: str, vector_dim: int = 3,
+                   num_actions: int = 4) -> Callable:
+    """A factory physics -> TaskEnergy (one account per scene's physics, like the sensors).
+
+    Without ``encoder_flops`` the default policy's counts for these sensors are charged
+    (``reference_encoder_flops``; ``vector_dim`` and ``num_actions`` size its GRU input and head)."""
     loaded = EnergyProfile.load(profile) if profile else EnergyProfile.default()
-    flops = dict(encoder_flops) if encoder_flops else reference_encoder_flops(depth_size)
+    flops = dict(encoder_flops) if encoder_flops else reference_encoder_flops(
+        depth_size, sensors=tuple(sensors), vector_dim=vector_dim, num_actions=num_actions)
 
     def make(physics) -> TaskEnergy:
         return TaskEnergy(loaded, sensors, flops, budget, budget_scope)

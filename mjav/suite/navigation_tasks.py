@@ -10,7 +10,7 @@ from mjav.sensors.depth import DepthNoise, DepthSensor
 from mjav.sensors.gate import SensorGate
 from mjav.suite.base import Environment
 from mjav.suite.episode_source import FixedEpisodes, RandomEpisodes, fixed_episode_set
-from mjav.suite.navigation import NavigationTask, RewardConfig
+from mjav.suite.navigation import NUM_MOTIONS, NavigationTask, RewardConfig
 from mjav.suite.physics import NavPhysics, scene_bundle
 from mjav.suite.registry import TaggedTasks
 
@@ -105,8 +105,10 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
                           depth_penalty=kw.get("depth_penalty", 0.0), success_distance=kw["success_distance"])
     from mjav.suite.energy_hook import energy_factory
 
+    vector_dim = 2 * gps + (gate_mode is not None) + (kw["energy_budget"] is not None)  # the 1-D observations
     energy = energy_factory(kw["energy_profile"], list(sensors) + (["pointgoal"] if gps else []),
-                            kw["encoder_flops"], kw["depth_size"], kw["energy_budget"], kw["energy_budget_scope"])
+                            kw["encoder_flops"], kw["depth_size"], kw["energy_budget"], kw["energy_budget_scope"],
+                            vector_dim=vector_dim, num_actions=NUM_MOTIONS * (2 if scheduled else 1))
     task = NavigationTask(name, sensors, gates, use_gps=gps, scheduled=scheduled, reward=reward,
                           max_steps=kw["max_steps"], energy=energy, energy_reward_scale=kw["energy_reward_scale"])
     sampling = kw["episode_sampling"] or ("random" if kw["split"] == "train" else "fixed")
