@@ -3,8 +3,14 @@
 Expensive products (scene builds, navigation grids, RIR bakes) are keyed by a hash of everything
 they depend on. Files are written to a temporary name and renamed into place, so a reader never
 sees half a file, and several worker processes asking for the same key at once are safe: each may
-build, the last rename wins, and every result is identical. A file that fails to load is reported
-with a warning and rebuilt.
+build, the last rename wins, and every result is identical.
+
+Every cache read goes through :func:`open_cache` (any load error becomes a CacheCorruptError naming
+the file) or :func:`read_cache` (the same, as a one-line warning and a miss), so a damaged file of
+any kind is reported with its path and rebuilt. Formats that could load garbage silently carry a
+checksum (``.npz`` an embedded digest, spectrogram tables a CRC-32 per source, episode files and
+scene folders a content digest). Files are created with the permissions the umask allows (as
+``open`` would), not tempfile's private 0600, so a cache folder can be shared between users.
 """
 from __future__ import annotations
 
@@ -14,13 +20,61 @@ import json
 import os
 import tempfile
 import warnings
-import zipfile
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, TypeVar
 
 import numpy as np
 
 from mjav.errors import CacheCorruptError
+
+T = TypeVar("T")
+
+
+def current_umask() -> int:
+    """The process umask, read without changing it where /proc allows (os.umask must set one)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def follow_umask(path: str | Path, folder: bool = False) -> None:
+    """Give a file (0666) or folder (0777) made by tempfile (0600 / 0700) the umask's permissions."""
+    os.chmod(path, (0o777 if folder else 0o666) & ~current_umask())
+
+
+def open_cache(path: Path, load: Callable[[Path], T], what: str = "cache file") -> T:
+    """``load(path)``; any error it raises becomes a CacheCorruptError naming ``what`` and the path.
+
+    Loaders of mjav's formats raise anything from EOFError (a zero-length .npy) to zlib.error (a
+    flipped byte in an .npz member) or NotImplementedError (a flipped compression flag); all mean
+    the same thing to a cache: the file is unusable.
+    """
+    try:
+        return load(path)
+    except CacheCorruptError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - see above: the loaders raise many unrelated types
+        raise CacheCorruptError(f"{what} {path} is unreadable ({exc.__class__.__name__}: {exc})") from exc
+
+
+def read_cache(path: Path, load: Callable[[Path], T], what: str = "cache file",
+               then: str = "rebuilding it") -> T | None:
+    """``load(path)``, or None when the file is absent or unusable (then after a one-line warning
+    naming the file and ``then``, what the caller does instead)."""
+    if not os.path.exists(path):
+        return None
+    try:
+        return open_cache(path, load, what)
+    except CacheCorruptError as exc:
+        warnings.warn(f"{exc}; {then}", stacklevel=3)
+        return None
 
 
 def content_hash(*items: Any) -> str:
@@ -46,6 +100,7 @@ def atomic_file(path: Path) -> Iterator[str]:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
+        follow_umask(tmp)
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
@@ -72,26 +127,25 @@ def save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def load_npz(path: Path) -> dict[str, np.ndarray]:
-    """Load a file written by :func:`save_npz`; raise CacheCorruptError if it does not verify."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files if k != "__checksum__"}
-            stored = str(z["__checksum__"]) if "__checksum__" in z.files else None
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
-        raise CacheCorruptError(f"cache file {path} is unreadable ({exc.__class__.__name__}: {exc})") from exc
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files if k != "__checksum__"}
+        stored = str(z["__checksum__"]) if "__checksum__" in z.files else None
     if stored != content_hash(*[arrays[k] for k in sorted(arrays)], sorted(arrays)):
         raise CacheCorruptError(f"cache file {path} failed its checksum")
     return arrays
 
 
+def load_npz(path: Path) -> dict[str, np.ndarray]:
+    """Load a file written by :func:`save_npz`; raise CacheCorruptError if it does not verify."""
+    return open_cache(Path(path), _read_npz)
+
+
 def cached_arrays(path: Path, build: Callable[[], dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Return the arrays cached at ``path``, building and saving them if absent or corrupt."""
-    if path.exists():
-        try:
-            return load_npz(path)
-        except CacheCorruptError as exc:
-            warnings.warn(f"{exc}; rebuilding it", stacklevel=2)
+    arrays = read_cache(path, load_npz)
+    if arrays is not None:
+        return arrays
     arrays = build()
     save_npz(path, arrays)
     return arrays

@@ -20,10 +20,20 @@ ASSETS_DIR = _assets_dir()
 
 
 def cache_dir(*parts: str) -> Path:
-    """The user cache folder (``$MJAV_CACHE`` or the platform cache dir), created on demand."""
-    root = Path(os.environ.get("MJAV_CACHE") or platformdirs.user_cache_dir("mjav"))
+    """The user cache folder (``$MJAV_CACHE`` or the platform cache dir), created on demand.
+
+    Raises NotADirectoryError naming the variable when it (or the folder below it) is not a folder.
+    """
+    env = os.environ.get("MJAV_CACHE")
+    root = Path(env or platformdirs.user_cache_dir("mjav"))
+    where = f"MJAV_CACHE={env}" if env else f"the cache folder {root}"
     path = root.joinpath(*parts)
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:
+        blocker = next((p for p in [root, *root.parents][::-1] if p.exists() and not p.is_dir()), path)
+        raise NotADirectoryError(f"{where}: {blocker} is a file, not a folder; point MJAV_CACHE at a folder "
+                                 "(or unset it to use the platform cache)") from None
     return path
 
 

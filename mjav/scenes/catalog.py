@@ -14,13 +14,13 @@ import os
 import shutil
 import tempfile
 import uuid
-import warnings
 from pathlib import Path
 from typing import Any, Iterable
 
 from tqdm import tqdm
 
-from mjav.errors import SceneFormatError, SceneNotFoundError
+from mjav.cache import follow_umask, read_cache
+from mjav.errors import CacheCorruptError, SceneNotFoundError
 from mjav.paths import cache_dir
 from mjav.scenes.generator import GENERATOR_VERSION, generate_apartment
 from mjav.scenes.scene import Scene
@@ -67,20 +67,18 @@ def _unknown(name_or_path: str | Path) -> SceneNotFoundError:
                               f"(available: {', '.join(CATALOG)})")
 
 
-def _read_valid(folder: Path) -> Scene | None:
-    """The scene cached in ``folder``, or None when it is absent, broken or from another build."""
-    if not (folder / "scene.json").exists():
-        return None
-    try:
-        scene = Scene.load(folder)
-        stored = json.loads((folder / "scene.json").read_text()).get("digest")
-    except (SceneFormatError, SceneNotFoundError, OSError, ValueError) as exc:
-        warnings.warn(f"cached scene {folder} is unreadable ({exc}); rebuilding it", stacklevel=3)
-        return None
+def _load_checked(folder: Path) -> Scene:
+    """The scene in ``folder``; CacheCorruptError unless it matches its recorded digest and generator."""
+    scene = Scene.load(folder)
+    stored = json.loads((folder / "scene.json").read_text()).get("digest")
     if stored != scene.digest or scene.meta.get("generator_version") != GENERATOR_VERSION:
-        warnings.warn(f"cached scene {folder} does not match its recorded digest; rebuilding it", stacklevel=3)
-        return None
+        raise CacheCorruptError(f"cached scene {folder} does not match its recorded digest")
     return scene
+
+
+def _read_valid(folder: Path) -> Scene | None:
+    """The scene cached in ``folder``, or None (with a warning) when it is absent, broken or from another build."""
+    return read_cache(folder / "scene.json", lambda _: _load_checked(folder), what="cached scene file")
 
 
 def _discard(folder: Path) -> None:
@@ -99,6 +97,7 @@ def _build(name: str, folder: Path) -> Scene:
     scene = dataclasses.replace(generate_apartment(seed, name=name, **options), split=_SPLIT_OF[name])
     tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{name}.build-"))
     try:
+        follow_umask(tmp, folder=True)  # mkdtemp makes it 0700: a shared cache needs the umask's mode
         scene.save(tmp)
         for _ in range(5):
             try:

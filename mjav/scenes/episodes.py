@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mjav.cache import atomic_write_bytes
+from mjav.cache import atomic_write_bytes, content_hash
 from mjav.errors import EpisodeError
 from mjav.scenes.navgrid import NavGrid
 
@@ -108,18 +108,24 @@ class EpisodeSampler:
 
 
 def save_episodes(path: str | Path, episodes: Sequence[Episode]) -> None:
-    """Write episodes as JSON (atomically)."""
-    data = {"version": EPISODES_VERSION, "episodes": [asdict(e) for e in episodes]}
+    """Write episodes as JSON (atomically), with a checksum of their content."""
+    rows = [asdict(e) for e in episodes]
+    data = {"version": EPISODES_VERSION, "checksum": content_hash(rows), "episodes": rows}
     atomic_write_bytes(Path(path), json.dumps(data, indent=1).encode())
 
 
-def load_episodes(path: str | Path) -> list[Episode]:
-    """Read an episodes JSON; EpisodeError naming the file if it is malformed."""
+def load_episodes(path: str | Path, verify: bool = False) -> list[Episode]:
+    """Read an episodes JSON; EpisodeError naming the file if it is malformed, or with ``verify``
+    (as the episode cache reads) if its content does not match its checksum (a flipped digit
+    parses as a different episode)."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
-        return [Episode.from_dict(e) for e in data["episodes"]]
+        episodes = [Episode.from_dict(e) for e in data["episodes"]]
     except FileNotFoundError:
         raise
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+    except Exception as exc:  # JSON, Unicode, key and type errors of a damaged or foreign file
         raise EpisodeError(f"{path}: not a valid episodes file ({exc.__class__.__name__}: {exc})") from exc
+    if verify and data.get("checksum") != content_hash(data["episodes"]):
+        raise EpisodeError(f"{path}: episodes do not match their checksum (the file is damaged or was edited)")
+    return episodes

@@ -143,8 +143,9 @@ class Scene:
             raise SceneFormatError(f"{mesh_path}: cannot read mesh ({exc.__class__.__name__}: {exc})") from exc
         try:
             face_materials = np.load(folder / "face_materials.npy", allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise SceneFormatError(f"{folder / 'face_materials.npy'}: cannot read ({exc})") from exc
+        except Exception as exc:  # np.load raises EOFError, ValueError, OSError, ... for broken files
+            raise SceneFormatError(f"{folder / 'face_materials.npy'}: cannot read "
+                                   f"({exc.__class__.__name__}: {exc})") from exc
         colors = np.asarray(mesh.visual.face_colors)[:, :3] if mesh.visual.kind is not None else None
         if colors is None or len(colors) != len(mesh.faces):
             colors = np.full((len(mesh.faces), 3), 180, np.uint8)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
 import time
 import warnings
 import zlib
@@ -32,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mjav.cache import atomic_file, atomic_write_bytes, content_hash
+from mjav.cache import atomic_file, atomic_write_bytes, content_hash, open_cache
 from mjav.parallel import map_with_progress
 from mjav.paths import keyed_cache_file
 
@@ -87,16 +88,13 @@ class SpectrogramTable:
         meta_path = path.with_suffix(".json")
         if not meta_path.exists() or not path.exists():
             return None
-        try:
-            meta = json.loads(meta_path.read_text())
-            data = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError, json.JSONDecodeError) as exc:
-            raise CacheCorruptError(f"spectrogram table {path} is unreadable ({exc.__class__.__name__}: {exc})") from exc
-        if tuple(data.shape) != tuple(shape) or data.dtype != TABLE_DTYPE or tuple(meta.get("shape", ())) != tuple(shape) \
-                or len(meta.get("crc32", ())) != shape[0]:
+        meta_shape, crc = open_cache(meta_path, _read_meta, "spectrogram table metadata")
+        data = open_cache(path, _map_table, "spectrogram table")
+        if tuple(data.shape) != tuple(shape) or data.dtype != TABLE_DTYPE or meta_shape != tuple(shape) \
+                or len(crc) != shape[0]:
             raise CacheCorruptError(f"spectrogram table {path} has shape {data.shape} {data.dtype}, expected {tuple(shape)} "
                                     f"{np.dtype(TABLE_DTYPE)}")
-        table = cls(path, data, [int(c) for c in meta["crc32"]])
+        table = cls(path, data, crc)
         if verify == "full":
             bad = [s for s in range(shape[0]) if not table._check(s, warn=False)]
             if bad:
@@ -121,6 +119,35 @@ class SpectrogramTable:
         out = self.data[source, receiver, heading_bin].astype(np.float32)
         out.flags.writeable = False
         return out
+
+
+def _read_meta(path: Path) -> tuple[tuple[int, ...], list[int]]:
+    """The shape and per-source CRC-32s a table's JSON records."""
+    meta = json.loads(path.read_text())
+    return tuple(int(n) for n in meta["shape"]), [int(c) for c in meta["crc32"]]
+
+
+def _map_table(path: Path) -> np.ndarray:
+    """Memory-map a ``.npy`` table after checking that the file holds as many bytes as its header
+    promises (reading past the end of a short mapping would kill the process with SIGBUS).
+
+    A file truncated by another process *while* it is mapped cannot be caught in Python: the next
+    read of a lost page raises SIGBUS. Cache files are only ever replaced by a rename, which leaves
+    mapped readers the old inode, so only an outside tool truncating in place can do that.
+    """
+    from mjav.errors import CacheCorruptError
+
+    with open(path, "rb") as f:
+        version = np.lib.format.read_magic(f)
+        read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = read_header(f)
+        offset = f.tell()
+        size = os.fstat(f.fileno()).st_size
+    expected = offset + int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    if size != expected:
+        raise CacheCorruptError(f"spectrogram table {path} holds {size} bytes but its header describes {expected} "
+                                "(truncated or overwritten)")
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")
 
 
 # ---------------------------------------------------------------------- baking

@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import math
-import warnings
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from mjav.cache import content_hash
+from mjav.cache import content_hash, read_cache
 from mjav.paths import cache_dir
 from mjav.scenes.episodes import EPISODES_VERSION, Episode, load_episodes, save_episodes
 
@@ -59,11 +58,9 @@ def fixed_episode_set(scenes: Sequence[str], bundle_for, num_episodes: int, seed
     key = content_hash([b.scene.digest for b in bundles], num_episodes, seed, EPISODES_VERSION,
                        [vars(b.sampler.params) for b in bundles])
     cached = Path(path) if path is not None else cache_dir("episodes") / f"{key}.json"
-    if cached.exists():
-        try:
-            return load_episodes(cached)
-        except Exception as exc:  # corrupt cache: rebuilt below
-            warnings.warn(f"episode cache {cached} is unreadable ({exc}); rebuilding it", stacklevel=2)
+    episodes = read_cache(cached, lambda p: load_episodes(p, verify=True), what="episode cache")
+    if episodes is not None:
+        return episodes
     per_scene = math.ceil(num_episodes / len(scenes))
     lists = [b.sampler.sample_many(per_scene, seed * 1000 + i) for i, b in enumerate(bundles)]
     interleaved = [ep for group in zip(*lists) for ep in group][:num_episodes]
