@@ -24,3 +24,7 @@ class CacheCorruptError(MjavError):
 
 class EpisodeError(MjavError, RuntimeError):
     """No valid episode can be sampled (e.g. a scene with too little navigable space)."""
+
+
+class TaskOptionError(MjavError, ValueError, TypeError):
+    """A task option of the wrong type, out of range, or unknown (raised before any scene work)."""

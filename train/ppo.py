@@ -54,9 +54,9 @@ def prepare_scenes(cfg: dict, split: str) -> None:
         return
     from mjav.scenes.catalog import scene_names
 
-    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
+    from mjav.suite.navigation_tasks import task_options
 
-    kw = {**COMMON_DEFAULTS, **(e["task_kwargs"] or {})}
+    kw = task_options(e["task"], e["task_kwargs"])
     table = None
     if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
         table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}
@@ -68,6 +68,9 @@ def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None
              episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
     """The config's MjavVecEnv (energy tracked when the config has a constraint)."""
     e = cfg["env"]
+    from mjav.suite.navigation_tasks import task_options
+
+    task_options(e["task"], e["task_kwargs"])  # a bad option is refused before any scene is baked
     prepare_scenes(cfg, split or e["split"])
     constraint = cfg.get("constraint")
     return MjavVecEnv(

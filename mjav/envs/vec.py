@@ -62,10 +62,13 @@ class MjavVecEnv(VecEnv):
         each step is returned as ``extras["step_energy"]`` (N,), for energy-constrained training.
         """
         cores = os.cpu_count() or 1
-        self.num_envs = int(num_envs or cores)
-        workers = int(min(num_workers or cores, self.num_envs))
-        if self.num_envs < 1 or workers < 1:
-            raise ValueError(f"MjavVecEnv needs num_envs >= 1 and num_workers >= 1, got {num_envs}, {num_workers}")
+        for option, value in (("num_envs", num_envs), ("num_workers", num_workers)):
+            # checked against None, not truthiness: num_envs=0 used to mean "one per core"
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+                raise ValueError(f"MjavVecEnv: {option}={value!r} is not allowed; it must be an integer >= 1 "
+                                 "(or None: one per CPU core)")
+        self.num_envs = int(cores if num_envs is None else num_envs)
+        workers = int(min(cores if num_workers is None else num_workers, self.num_envs))
         self.device = torch.device(device)
         self.max_episode_length = int(max_episode_length)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)

@@ -134,7 +134,10 @@ class Environment(dm_env.Environment):
         return self._task.action_spec(self.physics)
 
     def metrics(self) -> dict[str, float]:
-        """The running (or just finished) episode's metrics."""
+        """The running (or just finished) episode's metrics; RuntimeError before the first reset()."""
+        if self._episode is None:
+            raise RuntimeError(f"task {getattr(self._task, 'name', type(self._task).__name__)!r}: metrics() before the "
+                               "first reset(): there is no episode yet; call reset() first")
         return self._task.metrics()
 
     def close(self) -> None:

@@ -12,27 +12,17 @@ from mjav.suite.base import Environment
 from mjav.suite.episode_source import FixedEpisodes, RandomEpisodes, fixed_episode_set
 from mjav.suite.navigation import NavigationTask, RewardConfig
 from mjav.suite.physics import NavPhysics, scene_bundle
+from mjav.suite.options import COMMON_OPTIONS, GATED_OPTIONS, defaults, validate_options
 from mjav.suite.registry import TaggedTasks
 
 DOMAINS = ("apartment", "scan")
 TASKS = TaggedTasks()
 
-#: task kwargs every task accepts, with defaults (seed §3.1 values)
-COMMON_DEFAULTS: dict[str, Any] = dict(
-    scene=None, split="train", seed=0, episode_sampling=None, num_episodes=1000, episode_offset=0,
-    episode_stride=1, episodes_path=None, max_steps=500, success_distance=0.2, slack_reward=-0.01,
-    success_reward=10.0, depth_size=128, depth_noise=None, sound="telephone",
-    path=None, up_axis="z", scale=1.0, num_goals=48, min_geodesic=1.0, max_geodesic=12.0,
-    energy_profile=None, encoder_flops=None, energy_budget=None, energy_budget_scope="depth",
-    energy_reward_scale=0.0,
-    # audio (ignored by tasks without audio)
-    receiver_spacing=0.5, heading_bin_deg=2.0, head="spherical", audio_output="spectrogram",
-    # the late tail's noise seed: part of the room's rendering, the same for every env (so a baked
-    # spectrogram table serves them all); spectrogram_table: "auto" | "bake" | "off"
-    audio_seed=0, spectrogram_table="auto",
-)
+#: task kwargs every task accepts, with defaults (seed §3.1 values); types and ranges in
+#: :mod:`mjav.suite.options`
+COMMON_DEFAULTS: dict[str, Any] = defaults(COMMON_OPTIONS)
 #: task kwargs of the gated tasks
-GATED_DEFAULTS: dict[str, Any] = dict(depth_period=1, depth_penalty=-0.3, first_depth_on=True)
+GATED_DEFAULTS: dict[str, Any] = defaults(GATED_OPTIONS)
 
 
 def _depth_factory(size: int, noise: DepthNoise | dict | None, seed: int) -> Callable:
@@ -69,14 +59,25 @@ def _scene_refs(domain: str, kw: dict) -> list:
 def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: bool, audio: bool,
                       gps: bool = True, gate_mode: str | None = None, scheduled: bool = False) -> Environment:
     """Assemble sensors, task, episode source and per-scene physics into an Environment."""
-    allowed = {**COMMON_DEFAULTS, **(GATED_DEFAULTS if gate_mode else {})}
-    unknown = set(kw) - set(allowed)
-    if unknown:
-        raise TypeError(f"task {name!r}: unknown task_kwargs {sorted(unknown)}; it takes {sorted(allowed)}")
-    kw = {**allowed, **kw}
+    # every option is checked before any scene is generated, gridded or baked
+    kw = validate_options(kw, COMMON_OPTIONS + (GATED_OPTIONS if gate_mode else ()), name)
     unknown_env = set(env_kw) - {"build", "controller"}
     if unknown_env:
         raise TypeError(f"unknown environment_kwargs {sorted(unknown_env)}; use 'build' and/or 'controller'")
+    sensors: dict[str, Callable] = {}
+    if depth:
+        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["seed"])
+    if audio:
+        sensors["spectrogram"] = _audio_factory(kw)
+    gates = {}
+    if gate_mode is not None:
+        gates["depth"] = SensorGate(gate_mode, period=kw["depth_period"], first_on=kw["first_depth_on"])
+    reward = RewardConfig(slack=kw["slack_reward"], success_reward=kw["success_reward"],
+                          depth_penalty=kw.get("depth_penalty", 0.0), success_distance=kw["success_distance"])
+    from mjav.suite.energy_hook import energy_factory
+
+    energy = energy_factory(kw["energy_profile"], list(sensors) + (["pointgoal"] if gps else []),
+                            kw["encoder_flops"], kw["depth_size"], kw["energy_budget"], kw["energy_budget_scope"])
     refs = _scene_refs(domain, kw)
     scenes = {}  # name -> bundle
     episode_params = EpisodeParams(min_geodesic=kw["min_geodesic"], max_geodesic=kw["max_geodesic"],
@@ -93,20 +94,6 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
             physics_cache[scene_name] = NavPhysics(scenes[scene_name], build, controller)
         return physics_cache[scene_name]
 
-    sensors: dict[str, Callable] = {}
-    if depth:
-        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["seed"])
-    if audio:
-        sensors["spectrogram"] = _audio_factory(kw)
-    gates = {}
-    if gate_mode is not None:
-        gates["depth"] = SensorGate(gate_mode, period=kw["depth_period"], first_on=kw["first_depth_on"])
-    reward = RewardConfig(slack=kw["slack_reward"], success_reward=kw["success_reward"],
-                          depth_penalty=kw.get("depth_penalty", 0.0), success_distance=kw["success_distance"])
-    from mjav.suite.energy_hook import energy_factory
-
-    energy = energy_factory(kw["energy_profile"], list(sensors) + (["pointgoal"] if gps else []),
-                            kw["encoder_flops"], kw["depth_size"], kw["energy_budget"], kw["energy_budget_scope"])
     task = NavigationTask(name, sensors, gates, use_gps=gps, scheduled=scheduled, reward=reward,
                           max_steps=kw["max_steps"], energy=energy, energy_reward_scale=kw["energy_reward_scale"])
     sampling = kw["episode_sampling"] or ("random" if kw["split"] == "train" else "fixed")
@@ -120,6 +107,18 @@ def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: 
     else:
         raise ValueError(f"episode_sampling must be 'random' or 'fixed', got {sampling!r}")
     return Environment(task, physics_for, source)
+
+
+def task_options(task_name: str, kw: dict | None) -> dict[str, Any]:
+    """``kw`` merged over ``task_name``'s defaults, every option checked (TaskOptionError naming it);
+    what a caller that bakes or spawns workers ahead of the task (the trainer) checks first."""
+    if task_name not in TASKS:
+        raise KeyError(f"unknown task {task_name!r}; known: {', '.join(TASKS)}")
+    gated = task_name in TASKS.tagged("gated")
+    kw = dict(kw or {})
+    if gated and task_name.endswith("_sparse"):
+        kw = {"depth_period": 5, **kw}  # as the sparse factories set it
+    return validate_options(kw, COMMON_OPTIONS + (GATED_OPTIONS if gated else ()), task_name)
 
 
 def _split_seed(split: str) -> int:
