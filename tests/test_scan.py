@@ -152,3 +152,23 @@ def test_rotated_scan_is_aligned_to_its_walls(tmp_path):
     boxes_aligned = len(merge_rectangles(~NavGrid.build(aligned, use_cache=False).free))
     boxes_rotated = len(merge_rectangles(~NavGrid.build(unaligned, use_cache=False).free))
     assert boxes_aligned < 0.5 * boxes_rotated
+
+
+def test_a_scan_in_millimetres_is_refused_with_its_extent_and_a_scale_hint(tmp_path):
+    flat = trimesh.creation.box(extents=(10000.0, 8000.0, 2600.0))  # a 10 m x 8 m flat written in millimetres
+    path = tmp_path / "flat_mm.ply"
+    flat.export(path)
+    with pytest.raises(SceneFormatError, match=r"spans 1e\+04 x 8000 x 2600 m at scale=1.*pass scale=0.001"):
+        import_scan(path)
+    bounds = import_scan(path, scale=0.001).bounds  # the box is centred on the origin
+    np.testing.assert_allclose(bounds[1] - bounds[0], [10.0, 8.0, 2.6], atol=0.01)
+
+
+def test_navgrid_memory_is_bounded_before_any_allocation():
+    from mjav.scenes.navgrid import NavGrid
+    from mjav.scenes.scene import Scene, box_mesh
+
+    v, f = box_mesh([0, 0, -0.1], [2000.0, 2000.0, 0.0])  # 2 km square: 40000^2 cells, ~240 GiB
+    huge = Scene("huge", v, f, np.zeros(len(f), int), ("plaster",), np.full((len(f), 3), 150, np.uint8), 0.0)
+    with pytest.raises(SceneFormatError, match=r"huge.*40\d\d\d x 40\d\d\d cells.*GiB.*is it in metres"):
+        NavGrid.build(huge, use_cache=False)

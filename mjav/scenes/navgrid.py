@@ -21,7 +21,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from mjav.cache import cached_arrays, content_hash
-from mjav.errors import EpisodeError
+from mjav.errors import EpisodeError, SceneFormatError
 from mjav.paths import cache_dir
 from mjav.scenes.scene import Scene
 
@@ -246,12 +246,31 @@ def _grid_graph(navigable: np.ndarray, cell: float):
     return node_of, graph
 
 
+#: Bytes a grid cell costs while the grid is built (masks, the float32 distance transform, int32
+#: labels: ~15) and while its geodesic graph is (8 edges of int32 pairs and float64 weights
+#: per navigable cell) -- an estimate, rounded up.
+GRID_BYTES_PER_CELL = 160
+#: The memory a navigation grid may take: 4 GiB is a 259 m x 259 m floor at 5 cm cells.
+MAX_GRID_BYTES = 4 * 2**30
+
+
+def check_grid_size(scene: Scene, h: int, w: int, cell: float) -> None:
+    """SceneFormatError (before anything is allocated) when an h x w grid would exceed MAX_GRID_BYTES."""
+    need = float(h) * float(w) * GRID_BYTES_PER_CELL
+    if need > MAX_GRID_BYTES:
+        size = scene.bounds[1] - scene.bounds[0]
+        raise SceneFormatError(f"scene {scene.name!r}: a navigation grid of {h} x {w} cells ({cell:g} m) would need "
+                               f"~{need / 2**30:.0f} GiB (limit {MAX_GRID_BYTES / 2**30:.0f} GiB); the scene spans "
+                               f"{size[0]:.4g} x {size[1]:.4g} m: is it in metres? (import_scan's scale converts units)")
+
+
 def rasterize_free_space(scene: Scene, params: NavGridParams) -> tuple[np.ndarray, np.ndarray]:
     """Boolean free-space grid (floor and no obstacle in the robot's slab) and its world origin."""
     cell = params.cell
     lo = scene.bounds[0, :2].astype(np.float64) - 2 * cell
     hi = scene.bounds[1, :2].astype(np.float64) + 2 * cell
     w, h = (np.ceil((hi - lo) / cell).astype(int) + 1)
+    check_grid_size(scene, int(h), int(w), cell)
     tri = scene.vertices[scene.faces].astype(np.float64)  # (F, 3, 3)
     mesh = scene.mesh
     normals = np.asarray(mesh.face_normals)

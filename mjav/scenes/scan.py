@@ -138,6 +138,26 @@ def dominant_wall_angle(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.angle(z) / 4.0)
 
 
+#: The largest plausible building (m): a horizontal side or the height beyond this is a unit error
+#: (a 10 m flat in millimetres at scale=1 spans 10 km; its navigation grid took 6.1 GiB in 5 s).
+MAX_SCAN_SIDE = 250.0  # the navigation grid's memory bound (4 GiB) is a 259 m square
+MAX_SCAN_HEIGHT = 100.0
+
+
+def _check_extent(path: Path, vertices: np.ndarray, scale: float) -> None:
+    """SceneFormatError, with the extent and a suggested ``scale``, for a mesh no building could have."""
+    if len(vertices) == 0:
+        return
+    size = vertices.max(0) - vertices.min(0)
+    if size[:2].max() <= MAX_SCAN_SIDE and size[2] <= MAX_SCAN_HEIGHT:
+        return
+    hint = next((f"if the file is in {unit}, pass scale={scale * f:g}" for unit, f in
+                 (("centimetres", 0.01), ("millimetres", 0.001)) if (size * f)[:2].max() <= MAX_SCAN_SIDE / 10), None)
+    raise SceneFormatError(f"{path}: the mesh spans {size[0]:.4g} x {size[1]:.4g} x {size[2]:.4g} m at scale={scale:g}, "
+                           f"more than a building (at most {MAX_SCAN_SIDE:g} m across, {MAX_SCAN_HEIGHT:g} m high); "
+                           f"{hint or 'pass the scale that converts its units to metres'}")
+
+
 def import_scan(path: str | Path, up_axis: str = "z", scale: float = 1.0, name: str | None = None,
                 material: str = "plaster", floor_height: float | None = None, align_walls: bool = True) -> Scene:
     """Read any mesh trimesh understands into a z-up, metre-scaled, labelled Scene.
@@ -165,6 +185,7 @@ def import_scan(path: str | Path, up_axis: str = "z", scale: float = 1.0, name: 
         raise SceneFormatError(f"{path}: vertex {i} is not finite ({vertices[i].tolist()}); "
                                f"{int(bad.sum())} bad vertices")
     vertices = vertices @ UP_AXES[up_axis].T * scale
+    _check_extent(path, vertices, scale)
     yaw = -dominant_wall_angle(vertices, faces) if align_walls else 0.0
     if yaw:
         c, s_ = np.cos(yaw), np.sin(yaw)
