@@ -83,13 +83,15 @@ def _scene_option(v: Any) -> bool:
 def _sound_option(v: Any) -> bool:
     from mjav.sensors.audio import sound_names
 
+    if isinstance(v, np.ndarray):  # BinauralAudio plays a 1-D float array too
+        return v.ndim == 1 and v.size > 0 and np.issubdtype(v.dtype, np.number) and bool(np.isfinite(v).all())
     return isinstance(v, str) and v in sound_names()
 
 
 def _sound_allowed() -> str:
     from mjav.sensors.audio import sound_names
 
-    return "a shipped sound: " + ", ".join(sound_names())
+    return "a shipped sound: " + ", ".join(sound_names()) + " (or a finite 1-D array of 16 kHz samples)"
 
 
 def _mapping_of_ints(v: Any) -> bool:
@@ -133,7 +135,7 @@ COMMON_OPTIONS: tuple[OptionSpec, ...] = (
        "energy"),
     _S("energy_budget", None, *optional(real(0.0, lo_open=True)), "energy"),
     _S("energy_budget_scope", "depth", *choice("depth", "total"), "energy"),
-    _S("energy_reward_scale", 0.0, *real(0.0), "energy"),
+    _S("energy_reward_scale", 0.0, *real(), "energy"),  # reward += scale * joules: negative prices energy
     _S("sound", "telephone", _sound_option, "", "audio"),
     _S("receiver_spacing", 0.5, *real(0.25, 5.0), "audio"),
     _S("heading_bin_deg", 2.0, *real(0.0, 360.0, lo_open=True), "audio"),
