@@ -148,5 +148,5 @@ def test_task_bakes_and_uses_its_table(two_rooms, cache):
     assert len(list((cache / "spectrograms").glob("*.npy"))) == 1
     for a, b in zip(baked, episode("off")):
         np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-3)
-    with pytest.raises(ValueError, match="spectrogram_table must be one of"):
-        suite.load("apartment", "audiopointgoal_blind", {**kw, "spectrogram_table": "yes"}).reset()
+    with pytest.raises(ValueError, match="option spectrogram_table='yes' is not allowed; it must be one of"):
+        suite.load("apartment", "audiopointgoal_blind", {**kw, "spectrogram_table": "yes"})  # refused at build
