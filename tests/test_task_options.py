@@ -68,11 +68,14 @@ def test_defaults_and_good_values_pass():
 
 def test_trainer_checks_options_before_baking(monkeypatch):
     import train.ppo as ppo
-    from train.config import build_config
+    from train.config import ConfigError, build_config
 
+    with pytest.raises(ConfigError, match="env.task_kwargs: task 'audiopointgoal': option sound='telefone'"):
+        build_config("audiopointgoal", "test", ["env.task_kwargs.sound=telefone"])
+    cfg = build_config("audiopointgoal", "test")
+    cfg["env"]["task_kwargs"] = {"heading_bin_deg": -2}  # edited after the config was checked
     monkeypatch.setattr(ppo, "prepare_scenes", lambda *a, **k: pytest.fail("baked before checking the options"))
-    cfg = build_config("audiopointgoal", "test", ["env.task_kwargs.sound=telefone"])
-    with pytest.raises(TaskOptionError, match="option sound='telefone'"):
+    with pytest.raises(TaskOptionError, match="option heading_bin_deg=-2"):
         ppo.make_env(cfg)
 
 

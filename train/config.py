@@ -185,12 +185,26 @@ def validate(cfg: dict) -> None:
     if alg.get("schedule") == "adaptive" and alg.get("desired_kl") is None:
         raise ConfigError("runner.algorithm.schedule='adaptive' needs runner.algorithm.desired_kl")
     _validate_device(cfg["device"])
+    _validate_task_kwargs(cfg["env"])
     constraint = cfg.get("constraint")
     if constraint is not None:
         if not (isinstance(constraint.get("budget_joules"), (int, float)) and constraint["budget_joules"] > 0):
             raise ConfigError(f"constraint.budget_joules must be > 0 joules, got {constraint.get('budget_joules')!r}")
         if constraint.get("lambda_lr", 0.0) < 0 or constraint.get("lambda_max", 1.0) <= 0:
             raise ConfigError("constraint.lambda_lr must be >= 0 and constraint.lambda_max > 0")
+
+
+def _validate_task_kwargs(env: dict) -> None:
+    """The task's own option checks (mjav.suite.options), as a ConfigError naming the config key."""
+    from mjav.errors import TaskOptionError
+    from mjav.suite.navigation_tasks import TASKS, task_options
+
+    if env.get("task") not in TASKS:
+        return  # an unknown task is reported where the env is built, with the known names
+    try:
+        task_options(env["task"], env.get("task_kwargs"))
+    except TaskOptionError as exc:
+        raise ConfigError(f"env.task_kwargs: {exc}") from None
 
 
 def _validate_device(device: str) -> None:
