@@ -58,7 +58,7 @@ def open_cache(path: Path, load: Callable[[Path], T], what: str = "cache file") 
     """
     try:
         return load(path)
-    except CacheCorruptError:
+    except (CacheCorruptError, MemoryError):  # out of memory says nothing about the file
         raise
     except Exception as exc:  # noqa: BLE001 - see above: the loaders raise many unrelated types
         raise CacheCorruptError(f"{what} {path} is unreadable ({exc.__class__.__name__}: {exc})") from exc
