@@ -56,9 +56,9 @@ def prepare_scenes(cfg: dict, split: str) -> None:
         return
     from mjav.scenes.catalog import scene_names
 
-    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
+    from mjav.suite.navigation_tasks import task_options
 
-    kw = {**COMMON_DEFAULTS, **(e["task_kwargs"] or {})}
+    kw = task_options(e["task"], e["task_kwargs"])
     table = None
     if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
         table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}
@@ -70,6 +70,9 @@ def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None
              episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
     """The config's MjavVecEnv (energy tracked when the config has a constraint); each observation is
     charged the FLOPs of the config's own actor unless ``env.task_kwargs.encoder_flops`` sets them."""
+    from mjav.suite.navigation_tasks import task_options
+
+    task_options(cfg["env"]["task"], cfg["env"]["task_kwargs"])  # a bad option is refused before any bake
     prepare_scenes(cfg, split or cfg["env"]["split"])
     if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
         cfg = with_model_flops(cfg, split)

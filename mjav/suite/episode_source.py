@@ -1,13 +1,12 @@
 """Where an environment's episodes come from: sampled on the fly, or a fixed, saved set."""
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from mjav.cache import content_hash
+from mjav.cache import content_hash, read_cache
 from mjav.errors import EpisodeError
 from mjav.paths import cache_dir
 from mjav.scenes.episode_sets import (SHIPPED_SPLITS, check_episode_set, read_episode_set, sample_fixed_set,
@@ -69,11 +68,9 @@ def fixed_episode_set(scenes: Sequence[str], bundle_for, num_episodes: int, seed
     key = content_hash([b.scene.digest for b in bundles], num_episodes, seed, EPISODES_VERSION,
                        [vars(b.sampler.params) for b in bundles])
     cached = Path(path) if path is not None else cache_dir("episodes") / f"{key}.json"
-    if cached.exists():
-        try:
-            return load_episodes(cached)
-        except Exception as exc:  # corrupt cache: rebuilt below
-            warnings.warn(f"episode cache {cached} is unreadable ({exc}); rebuilding it", stacklevel=2)
+    episodes = read_cache(cached, lambda p: load_episodes(p, verify=True), what="episode cache")
+    if episodes is not None:
+        return episodes
     episodes = sample_fixed_set(scenes, [b.sampler for b in bundles], num_episodes, seed)
     save_episodes(cached, episodes)
     return episodes
