@@ -81,10 +81,9 @@ def main(argv: list[str] | None = None) -> None:
             kw["spectrogram_table"] = args.table
             if args.heading_bin is not None:
                 kw["heading_bin_deg"] = args.heading_bin
-            if args.table == "bake":  # here, once, not in each worker
-                from mjav.suite.audio import prepare_audio
+            from mjav.suite.audio import prepare_task_audio
 
-                prepare_audio([args.scene], table={"heading_bin_deg": kw.get("heading_bin_deg", 2.0)})
+            prepare_task_audio([args.scene], kw)  # here, once, as the trainer does: not in every worker
         if task == "audiopointgoal_sparse":
             kw["depth_period"] = args.depth_period
         for n in args.workers:

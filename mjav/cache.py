@@ -11,8 +11,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import tempfile
+import time
 import warnings
 import zipfile
 from pathlib import Path
@@ -21,6 +23,13 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from mjav.errors import CacheCorruptError
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
+
+log = logging.getLogger(__name__)
 
 
 def content_hash(*items: Any) -> str:
@@ -41,10 +50,12 @@ def content_hash(*items: Any) -> str:
 @contextlib.contextmanager
 def atomic_file(path: Path) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it is synced and renamed to ``path``
-    (atomically: readers see the old file or the whole new one), on an error deleted."""
+    (atomically: readers see the old file or the whole new one), on an error deleted. A writer
+    killed before either (kill -9, out of memory) leaves its temporary file behind; the next write
+    into the same folder removes it (:func:`clean_stale_temps`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    clean_stale_temps(path.parent)
+    fd, tmp = _locked_temp(path)
     try:
         yield tmp
         with open(tmp, "rb+") as f:
@@ -54,6 +65,8 @@ def atomic_file(path: Path) -> Iterator[str]:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    finally:
+        _release_temp(fd, tmp)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -95,3 +108,69 @@ def cached_arrays(path: Path, build: Callable[[], dict[str, np.ndarray]]) -> dic
     arrays = build()
     save_npz(path, arrays)
     return arrays
+
+
+# ---------------------------------------------------------------------- temporary files of killed writers
+# A writer holds an exclusive lock on its temporary file until the rename; the OS drops the lock when
+# the writer dies (kill -9 included), so an unlocked temporary file belongs to nobody and is removed.
+_OWN_TEMPS: set[str] = set()  # this process's live temporary files (NFS locks do not exclude their own process)
+
+
+def _locked_temp(path: Path) -> tuple[int | None, str]:
+    """A new temporary file beside ``path``, held locked (no lock where fcntl is missing: Windows)."""
+    while True:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        if fcntl is None:
+            os.close(fd)
+            return None, tmp
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if os.stat(tmp).st_ino == os.fstat(fd).st_ino:  # not removed by a cleaner before the lock
+                _OWN_TEMPS.add(tmp)
+                return fd, tmp
+        except OSError:  # a cleaner holds it, or it is gone
+            pass
+        os.close(fd)
+
+
+def _release_temp(fd: int | None, tmp: str) -> None:
+    _OWN_TEMPS.discard(tmp)
+    if fd is not None:
+        os.close(fd)
+
+
+def clean_stale_temps(folder: Path, min_age_without_locks: float = 86400.0) -> int:
+    """Delete the temporary files in ``folder`` left by writers that died (unlocked ones; where file
+    locks are missing, those older than ``min_age_without_locks`` seconds). Returns the bytes freed."""
+    freed = 0
+    try:
+        names = [n for n in os.listdir(folder) if n.startswith(".") and n.endswith(".tmp")]
+    except OSError:
+        return 0
+    for name in names:
+        tmp = os.path.join(folder, name)
+        if tmp in _OWN_TEMPS:
+            continue
+        try:
+            if fcntl is None:
+                st = os.stat(tmp)
+                if time.time() - st.st_mtime > min_age_without_locks:
+                    os.unlink(tmp)
+                    freed += st.st_size
+                continue
+            fd = os.open(tmp, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            st = os.fstat(fd)
+            if os.stat(tmp).st_ino == st.st_ino:
+                os.unlink(tmp)
+                freed += st.st_size
+        except OSError:  # locked by a live writer, or already gone
+            pass
+        finally:
+            os.close(fd)
+    if freed:
+        log.info("removed %.1f MB of temporary files of interrupted writes in %s", freed / 1e6, folder)
+    return freed

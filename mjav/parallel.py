@@ -98,7 +98,7 @@ class _Pool:
 
     def __init__(self, n: int, initializer: Callable, initargs: tuple, desc: str, unit: str) -> None:
         self.desc, self.unit = desc, unit
-        self.init = (list(sys.path), initializer, initargs)
+        self.init = (initializer, initargs)
         # started from the caller's thread: PR_SET_PDEATHSIG fires when the thread that started a
         # worker ends, and this thread outlives the map
         self.procs: list[subprocess.Popen] = []
@@ -148,6 +148,7 @@ class _Pool:
         """Send jobs to one worker and post its answers (or its death) to ``done``."""
         current = None
         try:
+            _send(proc.stdin, list(sys.path))  # first, so that the worker can import what the rest names
             _send(proc.stdin, self.init)
             while True:
                 job = jobs.get()
@@ -158,7 +159,7 @@ class _Pool:
                 kind, i, value, tb = _recv(proc.stdout)
                 if kind == "error":
                     value.__cause__ = _RemoteTraceback(tb)
-                    done.put(("error", i, value))
+                    done.put(("error", current, value))
                     return
                 done.put(("ok", i, value))
         except (EOFError, OSError) as exc:  # the worker is gone (BrokenPipeError is an OSError)
@@ -230,27 +231,33 @@ def _worker_main() -> None:
     if os.getppid() != parent:  # started through a launcher: watch whoever started us
         parent = os.getppid()
     _exit_with_parent(parent)
+    # Ctrl-C reaches the whole process group: the parent stops the map and kills its workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     inbox = sys.stdin.buffer
     outbox = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())  # prints of the work go to stderr, not into the pipe
     import traceback
 
     try:
-        path, initializer, initargs = _recv(inbox)
-        sys.path[:] = path
+        sys.path[:] = _recv(inbox)
+    except EOFError:
+        return
+    failed: BaseException | None = None
+    try:
+        initializer, initargs = _recv(inbox)
         initializer(*initargs)
     except EOFError:
         return
     except BaseException as exc:  # noqa: BLE001  (reported to the parent with the first job)
-        failed: BaseException | None = exc
-        tb = traceback.format_exc()
-    else:
-        failed, tb = None, ""
+        failed, tb = exc, traceback.format_exc()
     while True:
         try:
             fn, i, x = _recv(inbox)
         except EOFError:
             return
+        except BaseException as exc:  # noqa: BLE001  (a job this worker cannot unpickle)
+            failed, tb = exc, traceback.format_exc()
+            fn = i = x = None
         if failed is not None:
             _reply(outbox, "error", i, failed, tb)
             return

@@ -47,21 +47,14 @@ def env_factory(cfg: dict, split: str | None = None, episode_stride: int | None 
 def prepare_scenes(cfg: dict, split: str) -> None:
     """Bake the acoustics of an audio task's scenes here, once, before the workers start."""
     from mjav.suite import tasks_tagged
-    from mjav.suite.audio import prepare_audio
+    from mjav.suite.audio import prepare_task_audio
 
     e = cfg["env"]
     if e["domain"] != "apartment" or (e["domain"], e["task"]) not in tasks_tagged("audio"):
         return
     from mjav.scenes.catalog import scene_names
 
-    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
-
-    kw = {**COMMON_DEFAULTS, **(e["task_kwargs"] or {})}
-    table = None
-    if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
-        table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}
-    prepare_audio(e["scenes"] or scene_names(split), spacing=kw["receiver_spacing"], num_goals=kw["num_goals"],
-                  table=table)
+    prepare_task_audio(e["scenes"] or scene_names(split), e["task_kwargs"])
 
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,

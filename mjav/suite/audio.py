@@ -7,7 +7,6 @@ the environment workers, so they only read the cache instead of each baking the 
 """
 from __future__ import annotations
 
-import multiprocessing as mp
 from typing import Callable
 
 import dm_env
@@ -24,9 +23,9 @@ def scene_acoustics(bundle, spacing: float = 0.5, params: AcousticParams | None 
     receivers = bundle.navgrid.sample_points(spacing)
     sources = np.c_[goals, np.full(len(goals), z0 + params.source_height)]
     ears = np.c_[receivers, np.full(len(receivers), z0 + params.ear_height)]
-    # a daemonic worker process may not start a process pool: bake in-process there
-    workers = 1 if mp.current_process().daemon else 2
-    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=workers)
+    # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
+    # or an unguarded script bakes in parallel too
+    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=2)
 
 
 #: spectrogram_table options: use a baked table if there is one, bake it when missing, never use one
@@ -110,3 +109,17 @@ def prepare_audio(scenes, progress: bool = True, spacing: float = 0.5, num_goals
             tables.append(spectrogram_table(audio, build=True, verify="full", num_workers=num_workers,
                                             progress=progress))
     return tables
+
+
+def prepare_task_audio(scenes, task_kwargs: dict | None = None, progress: bool = True) -> list:
+    """Bake ahead what an audio task with ``task_kwargs`` reads in ``scenes``: the acoustics, and with
+    ``spectrogram_table="bake"`` the spectrogram table (the trainer and the benchmark call it once in
+    their main process, so their env workers read the cache instead of each baking the same scene)."""
+    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
+
+    kw = {**COMMON_DEFAULTS, **(task_kwargs or {})}
+    table = None
+    if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
+        table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}
+    return prepare_audio(scenes, progress=progress, spacing=kw["receiver_spacing"], num_goals=kw["num_goals"],
+                         table=table)
