@@ -227,6 +227,9 @@ def _exit_with_parent(parent: int) -> None:
 
 
 def _worker_main() -> None:
+    if sys.stdin.isatty():
+        sys.exit("python -m mjav.parallel is the worker of mjav.parallel.map_with_progress; it reads its jobs "
+                 "from a pipe (to bake ahead from a shell, use mjav-bake)")
     parent = int(sys.argv[1]) if len(sys.argv) > 1 else os.getppid()
     if os.getppid() != parent:  # started through a launcher: watch whoever started us
         parent = os.getppid()

@@ -59,6 +59,24 @@ def test_workers_return_results_in_order_from_other_processes():
     assert os.getpid() not in pids and len(pids) == 2
 
 
+def _map_in_daemon(q) -> None:
+    q.put((os.getpid(), map_with_progress(_square, range(4), _init, (0,), num_workers=2, progress=False)))
+
+
+def test_a_daemonic_process_maps_in_parallel_too():
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_map_in_daemon, args=(q,), daemon=True)
+    p.start()
+    daemon_pid, out = q.get(timeout=120)
+    p.join(30)
+    assert [v for v, _ in out] == [0, 1, 4, 9]
+    pids = {pid for _, pid in out}
+    assert daemon_pid not in pids and len(pids) == 2  # two workers, not a fallback to one process
+
+
 def test_a_dead_worker_ends_the_map_with_one_line_naming_the_item():
     t0 = time.monotonic()
     with pytest.raises(WorkerDiedError) as info:
