@@ -1,5 +1,4 @@
 """Both notebooks run headless end to end (nbclient, kernel ``python3``); a failing cell fails the test."""
-import os
 import sys
 from pathlib import Path
 
@@ -11,31 +10,23 @@ nbclient = pytest.importorskip("nbclient")
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
-def _kernel_name(tmp_path_factory) -> str:
-    """``python3`` when a kernelspec is installed (ipykernel's wheel ships one); else one for this interpreter."""
-    from jupyter_client.kernelspec import KernelSpecManager
+def _load_runner():
+    """``scripts/run_notebooks.py``: the one place that knows how to execute a notebook headless."""
+    import importlib.util
 
-    if "python3" in KernelSpecManager().find_kernel_specs():
-        return "python3"
-    from ipykernel.kernelspec import install
-
-    prefix = tmp_path_factory.mktemp("kernels")
-    install(kernel_name="python3", prefix=str(prefix))
-    os.environ["JUPYTER_PATH"] = os.pathsep.join([str(prefix / "share" / "jupyter"), os.environ.get("JUPYTER_PATH", "")])
-    return "python3"
+    spec = importlib.util.spec_from_file_location("run_notebooks", NOTEBOOKS.parent / "scripts" / "run_notebooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="module")
-def kernel(tmp_path_factory):
-    return _kernel_name(tmp_path_factory)
+def runner():
+    return _load_runner()
 
 
-def _run(name: str, kernel: str, timeout: int = 240):
-    nb = nbformat.read(NOTEBOOKS / name, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=timeout, kernel_name=kernel,
-                                     resources={"metadata": {"path": str(NOTEBOOKS)}})
-    client.execute()  # raises CellExecutionError naming the cell on the first error
-    return nb
+def _run(name: str, runner):
+    return runner.execute(name)
 
 
 def _text(nb) -> str:
@@ -47,9 +38,9 @@ def _text(nb) -> str:
     return "\n".join(out)
 
 
-def test_energy_vs_spl_notebook(kernel, tmp_path, monkeypatch):
+def test_energy_vs_spl_notebook(runner, tmp_path, monkeypatch):
     monkeypatch.setenv("MJAV_FIGURES", str(tmp_path))  # leave docs/figures alone
-    nb = _run("energy_vs_spl.ipynb", kernel)
+    nb = _run("energy_vs_spl.ipynb", runner)
     text = _text(nb)
     assert "| Task | Sensor modality | Success | SPL |" in text
     assert "| Task | Agent | Success | SPL | depth on-rate | depth requests per action" in text
@@ -57,9 +48,9 @@ def test_energy_vs_spl_notebook(kernel, tmp_path, monkeypatch):
     assert (tmp_path / "energy_vs_spl.png").stat().st_size > 10_000
 
 
-def test_sensor_scheduling_notebook(kernel, monkeypatch):
+def test_sensor_scheduling_notebook(runner, monkeypatch):
     monkeypatch.delenv("MJAV_CHECKPOINT", raising=False)
-    nb = _run("sensor_scheduling.ipynb", kernel)
+    nb = _run("sensor_scheduling.ipynb", runner)
     text = _text(nb)
     assert "audiopointgoal_scheduled in furnished_rooms, policy scheduler" in text
     images = sum("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))

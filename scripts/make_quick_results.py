@@ -1,0 +1,100 @@
+"""Regenerate ``docs/results/quick_pointgoal``: the README's main job over five seeds, trained vs random.
+
+    python scripts/make_quick_results.py                  # seeds 0-4, ~8 min each on 2 idle cores
+    python scripts/make_quick_results.py --seeds 0        # only the default seed's files
+
+Each seed runs the README's main-job command (``mjav-train --preset pointgoal --budget quick --eval
+100 --seed S``) into a scratch folder. The default seed's config and evaluation files are copied
+into the results folder, and ``results.json`` records every seed's figures with the machine and
+wall time. The README of the folder reads its table from ``results.json`` (``--table`` prints it).
+Runs are deterministic on one machine; another machine's float rounding gives another run, which
+is why the range over five seeds is the figure to quote.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+OUT = Path(__file__).resolve().parent.parent / "docs" / "results" / "quick_pointgoal"
+COMMAND = ["-m", "train.ppo", "--preset", "pointgoal", "--budget", "quick", "--eval", "100"]
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def run_seed(seed: int, scratch: Path) -> dict:
+    """Train and evaluate one seed; its summary (success, SPL, progress for trained and random)."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, *COMMAND, "--seed", str(seed), "--log-dir", str(scratch)], check=True)
+    minutes = (time.perf_counter() - t0) / 60
+    run = scratch / "pointgoal" / f"quick_s{seed}"
+    out = {"seed": seed, "minutes": round(minutes, 1), "run": str(run)}
+    for name, key in (("eval_val.json", "trained"), ("eval_val_random.json", "random")):
+        m = json.loads((run / name).read_text())["mean"]
+        out[key] = {"success": m["success"], "spl": m["spl"], "num_steps": m["num_steps"],
+                    "progress_m": m["geodesic_start"] - m["distance_to_goal"]}
+    return out
+
+
+def table(results: dict) -> str:
+    """The markdown table of ``results.json``."""
+    rows = ["| seed | trained success / SPL | progress | mean steps | random success | minutes |",
+            "|---|---|---|---|---|---|"]
+    for r in results["seeds"]:
+        t, rnd = r["trained"], r["random"]
+        rows.append(f"| {r['seed']} | {100 * t['success']:.0f}% / {t['spl']:.3f} | {t['progress_m']:.2f} m | "
+                    f"{t['num_steps']:.1f} | {100 * rnd['success']:.0f}% | {r['minutes']} |")
+    success = [r["trained"]["success"] for r in results["seeds"]]
+    rows.append("")
+    rows.append(f"Mean {100 * sum(success) / len(success):.0f}% success over {len(success)} seeds "
+                f"({100 * min(success):.0f}-{100 * max(success):.0f}%); {results['machine']}, {results['date']}.")
+    return "\n".join(rows) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line (see the module docstring)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2, 3, 4])
+    p.add_argument("--out", default=str(OUT))
+    p.add_argument("--table", action="store_true", help="print the table of the shipped results.json and exit")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    if args.table:
+        print(table(json.loads((out / "results.json").read_text())))
+        return 0
+    scratch = Path(tempfile.mkdtemp(prefix="mjav-quick-"))
+    results = {"command": "mjav-train --preset pointgoal --budget quick --eval 100 --seed S",
+               "machine": f"{os.cpu_count()} cores, {_cpu()}", "date": time.strftime("%Y-%m-%d"), "seeds": []}
+    for seed in args.seeds:
+        r = run_seed(seed, scratch)
+        results["seeds"].append(r)
+        print(f"seed {seed}: trained {r['trained']['success']:.2f} / {r['trained']['spl']:.3f}, "
+              f"random {r['random']['success']:.2f}, {r['minutes']} min", flush=True)
+        if seed == 0:
+            run = Path(r["run"])
+            for name in ("config.yaml", "eval_val.json", "eval_val.md", "eval_val_random.json", "eval_val_random.md"):
+                shutil.copyfile(run / name, out / name)
+    for r in results["seeds"]:
+        r.pop("run")
+    (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    print(table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
