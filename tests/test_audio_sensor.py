@@ -242,3 +242,36 @@ def test_fast_length_is_the_smallest_allowed_5_smooth_length() -> None:
         m = fast_length(n)
         assert m >= n and allowed(m) and not any(allowed(k) for k in range(n, m)), n
     assert fast_length(31999) == 32000 and fast_length(24576) != 24576  # 2^13 * 3: slow in MKL
+
+
+@pytest.fixture(scope="module")
+def two_room_pairs():
+    """A source in one of two rooms; receivers in its room, through the doorway and behind the wall."""
+    from mjav.acoustics.rooms import two_rooms
+
+    src = np.array([[1.5, 3.5, 1.2], [1.0, 0.6, 1.0]])
+    rec = np.array([[3.5, 1.2, 1.5], [6.5, 3.7, 1.3], [6.0, 0.8, 1.5], [3.2, 2.9, 1.5]])
+    return bake(two_rooms(), src, rec, FAST, progress=False, num_workers=1, use_cache=False)
+
+
+@pytest.mark.parametrize("head", ["spherical", "none"])
+def test_nothing_arrives_before_the_direct_sound(two_room_pairs, head):
+    """Before distance / c less the early kernel's half-width (and, with a head, the near ear's lead
+    a / c), both renderers' RIRs hold < -60 dB of the free-field direct sound's energy 1 / d^2, for
+    pairs in line of sight and behind the wall. With exact fractional delays it was -12 to -40 dB."""
+    from mjav.acoustics.render import EARLY_HALF_WIDTH_S
+
+    b = two_room_pairs
+    audio = BinauralAudio(b, head=head)
+    lead = audio.head.radius / audio.head.speed_of_sound if head == "spherical" else 0.0
+    seen = set()
+    for s, r in itertools.product(range(b.num_sources), range(b.num_receivers)):
+        d = np.linalg.norm(b.sources[s] - b.receivers[r])
+        k = int(np.floor((d / 343.0 - EARLY_HALF_WIDTH_S - lead) * FS))
+        assert k > 0
+        seen.add(b.direct_visible(s, r))
+        for heading in (0.0, 2.0, 4.0):
+            for h in (audio.rir(s, r, heading), audio.pairs.rir(s, r, heading)):
+                pre = float((h[:, :k].astype(np.float64) ** 2).sum(1).max()) * d * d
+                assert 10 * np.log10(pre + 1e-30) < -60.0, (s, r, heading, 10 * np.log10(pre))
+    assert seen == {True, False}  # both kinds of pair were checked

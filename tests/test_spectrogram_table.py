@@ -77,6 +77,15 @@ def test_table_key_follows_what_the_observation_depends_on(room_bake):
         assert table_path(other) != base
 
 
+def test_table_key_follows_the_renderer_version(room_bake, monkeypatch):
+    """A change to the rendered RIR (RENDER_VERSION) must not reuse tables baked with the old one."""
+    from mjav.acoustics import render
+
+    base = table_path(_audio(room_bake))
+    monkeypatch.setattr(render, "RENDER_VERSION", render.RENDER_VERSION + 1)
+    assert table_path(_audio(room_bake)) != base
+
+
 def test_a_missing_or_incomplete_table_is_not_used(room_bake):
     audio = _audio(room_bake)
     assert spectrogram_table(audio) is None  # not baked, not asked to bake

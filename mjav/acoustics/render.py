@@ -2,7 +2,15 @@
 
 Early arrivals are summed in the frequency domain: each contributes its band amplitudes
 (interpolated over frequency by a complementary crossover filterbank), the head model's shadow
-filter for each ear, and an exact fractional delay (path delay + the ear's delay). The late tail is
+filter for each ear, and a fractional delay (path delay + the ear's delay). The delay is a
+compact, causal kernel, not the exact (sinc) one: an exact fractional delay's sinc sidelobes, and the
+zero-phase crossover filters' long low-frequency ringing, spread an arrival over the whole FFT
+frame (wrapping round it), which put -10 to -40 dB of the direct sound's energy before distance / c.
+Each arrival is instead a Kaiser-windowed sinc (:data:`KERNEL_HALF_WIDTH_S`) convolved with the
+crossover filters' impulse responses cut to :data:`BAND_HALF_WIDTH_S` by a Hann window: in total
+nothing reaches more than :data:`EARLY_HALF_WIDTH_S` before an arrival's delay (to -80 dB), and
+the frame is long enough that nothing wraps round. Both are folded into the crossover weights of
+the early part (:meth:`BinauralRenderer.early_weights`), so the per-heading work is unchanged. The late tail is
 band-limited noise whose per-band envelope follows the baked exponential decay; each ear's band
 gain is the head-shadow response averaged over the late energy's azimuth sectors, and the two ears'
 noises are partially correlated like a diffuse field (coherence sin(kd)/(kd), d = head diameter).
@@ -17,6 +25,25 @@ from scipy.ndimage import uniform_filter1d
 
 from mjav.acoustics.response import Arrivals, LateTail, late_rate
 
+#: Bumped whenever the rendered RIR changes for the same bake (part of the spectrogram tables' key).
+#: 2: causal compact early kernels (1 had exact fractional delays, with energy before distance / c).
+RENDER_VERSION = 2
+
+#: Half-width (s) of the fractional-delay kernel: a sinc with cutoff KERNEL_CUTOFF x fs, Kaiser window
+#: (beta KERNEL_BETA). At 16 kHz: 24 samples; flat (< 0.05 dB) to 6.5 kHz, -2.6 dB at 7 kHz; its spectrum
+#: above fs / 2, which the frame cannot hold and which would leak before the arrival, is -88 dB.
+KERNEL_HALF_WIDTH_S = 1.5e-3
+KERNEL_CUTOFF = 0.45
+KERNEL_BETA = 8.0
+#: Half-width (s) of the Hann window on the crossover filters' zero-phase impulse responses. Their sum
+#: stays a unit impulse (a band-flat arrival, as the direct sound, is the kernel alone). Measured on all
+#: first- and second-order reflections off the default table's materials: band levels within 1.0 dB
+#: of the uncut filters at 125 Hz, 0.6 dB at 250 Hz - 1 kHz, 0.2 dB above (4 ms: 0.6 / 0.25 / 0.07);
+#: without the cut, their ringing alone leaves -66 dB before distance / c - 4 ms.
+BAND_HALF_WIDTH_S = 2.5e-3
+#: Nothing of an early arrival precedes its delay by more than this.
+EARLY_HALF_WIDTH_S = KERNEL_HALF_WIDTH_S + BAND_HALF_WIDTH_S
+
 
 def band_weights(bands: np.ndarray, freqs: np.ndarray) -> np.ndarray:
     """(B, F) crossover weights: raised cosines on a log-frequency axis between band centres, summing to 1."""
@@ -29,6 +56,27 @@ def band_weights(bands: np.ndarray, freqs: np.ndarray) -> np.ndarray:
     np.add.at(w, (lo, np.arange(len(freqs))), np.cos(np.pi / 2 * frac) ** 2)
     np.add.at(w, (hi, np.arange(len(freqs))), np.sin(np.pi / 2 * frac) ** 2)
     return w
+
+
+def kernel_spectrum(n: int, fs: int, oversample: int = 64) -> np.ndarray:
+    """(n // 2 + 1,) real spectrum, on the rfft grid of ``n`` samples, of the fractional-delay kernel.
+
+    The kernel is the continuous g(t) = 2 fc sinc(2 fc t) kaiser(t / T), |t| <= T (T the half-width,
+    fc = KERNEL_CUTOFF fs); its Fourier transform is taken from g sampled ``oversample`` times per
+    sample. An arrival at delay tau is then G(f) exp(-2 pi i f tau): the samples g(m / fs - tau), zero
+    wherever |m / fs - tau| > T.
+    """
+    from scipy.special import i0
+
+    half = KERNEL_HALF_WIDTH_S * fs
+    x = np.arange(-int(np.ceil(half * oversample)), int(np.ceil(half * oversample)) + 1) / oversample  # samples
+    fc = KERNEL_CUTOFF
+    g = 2 * fc * np.sinc(2 * fc * x) * i0(KERNEL_BETA * np.sqrt(np.clip(1 - (x / half) ** 2, 0, 1))) / i0(KERNEL_BETA)
+    g[np.abs(x) > half] = 0.0
+    m = n * oversample  # a frame of n samples at the fine rate: its first n // 2 + 1 bins are the rfft grid
+    fine = np.zeros(m)
+    fine[np.round(x * oversample).astype(int) % m] = g / oversample
+    return sfft.rfft(fine)[: n // 2 + 1].real  # g is even: the spectrum is real
 
 
 def _orthogonalise(noise: np.ndarray, fs: int, window_s: float = 0.02) -> np.ndarray:
@@ -55,6 +103,7 @@ class BinauralRenderer:
         self.head = head
         self.max_length = int(max_length)
         self._weights: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._early_weights: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         # two independent white noises split into bands; their band parts sum back to the noise
         rng = np.random.default_rng(seed)
         n = self.max_length
@@ -75,6 +124,33 @@ class BinauralRenderer:
             self._weights[n] = (f, band_weights(self.bands, f))
         return self._weights[n]
 
+    def early_weights(self, nf: int) -> tuple[np.ndarray, np.ndarray]:
+        """The rfft frequencies (F,) of ``nf`` samples and the early part's band weights (B, F) on them.
+
+        The crossover weights with their zero-phase impulse responses cut to BAND_HALF_WIDTH_S (a
+        Hann window, 1 at lag 0, so the weights still sum to one), times the fractional-delay
+        kernel's spectrum: an arrival sum_b a_b W_b(f) exp(-2 pi i f tau) is compact around tau.
+        """
+        if nf not in self._early_weights:
+            f, w = self.band_grid(nf)
+            half = BAND_HALF_WIDTH_S * self.fs
+            lag = np.minimum(np.arange(nf), nf - np.arange(nf))  # circular distance from lag 0
+            win = np.where(lag < half, 0.5 + 0.5 * np.cos(np.pi * lag / half), 0.0)
+            cut = sfft.rfft(sfft.irfft(w, nf) * win, nf).real  # symmetric: stays real
+            self._early_weights[nf] = (f, cut * kernel_spectrum(nf, self.fs))
+        return self._early_weights[nf]
+
+    @property
+    def early_guard(self) -> int:
+        """Samples, at least EARLY_HALF_WIDTH_S, that the early frame keeps free at its end: the
+        kernels of arrivals within a half-width of time 0 reach before 0, which the frame would wrap
+        round to its end; those samples are dropped instead."""
+        return int(np.ceil(EARLY_HALF_WIDTH_S * self.fs))
+
+    def early_span(self, n: int, nf: int) -> int:
+        """Samples of an ``nf``-sample early frame that go into an ``n``-sample RIR."""
+        return min(n, nf - self.early_guard)
+
     def length_for(self, arrivals: Arrivals, late: LateTail) -> int:
         """Samples needed to hold the early part and the tail down to -60 dB (at most ``max_length``)."""
         t_early = float(arrivals.delay.max()) + 0.02 if len(arrivals.delay) else 0.0
@@ -93,9 +169,9 @@ class BinauralRenderer:
     def early_amplitude(self, energy: np.ndarray, nf: int) -> np.ndarray:
         """(K, F) amplitude spectra of arrivals with band energies (K, B) over the rfft grid of ``nf``.
 
-        The band amplitudes sqrt(4 pi E_b) times the crossover weights: amplitude = band_amplitude @ weights.
+        The band amplitudes sqrt(4 pi E_b) times the early weights: amplitude = band_amplitude @ weights.
         """
-        return self.band_amplitude(energy) @ self.band_grid(nf)[1]
+        return self.band_amplitude(energy) @ self.early_weights(nf)[1]
 
     @staticmethod
     def band_amplitude(energy: np.ndarray) -> np.ndarray:
@@ -108,15 +184,14 @@ class BinauralRenderer:
         keep, nf = self.early_grid(arrivals, n)
         if not nf:
             return out
-        freqs = self.band_grid(nf)[0]
+        freqs = self.early_weights(nf)[0]
         amp = self.early_amplitude(arrivals.energy[keep], nf)  # (K, F)
         shadow, ear_delay = self.head.transfer(arrivals.direction[keep], heading, freqs)
         tau = arrivals.delay[keep][None] + ear_delay  # (2, K)
         phase = np.exp(-2j * np.pi * tau[..., None] * freqs)  # (2, K, F)
         spec = np.einsum("kf,ekf->ef", amp, shadow * phase)
-        h = sfft.irfft(spec, nf)
-        m = min(n, nf)
-        out[:, :m] = h[:, :m]
+        m = self.early_span(n, nf)
+        out[:, :m] = sfft.irfft(spec, nf)[:, :m]
         return out
 
     @property

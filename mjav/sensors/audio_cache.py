@@ -151,16 +151,17 @@ class PairRenderer:
 
     # ------------------------------------------------------------------ per heading
     def _early(self, p: PairTerms, heading: float) -> np.ndarray:
-        """(2, min(n, nf)) float32 early part, as BinauralRenderer.early computes it."""
+        """(2, early_span(n, nf)) float32 early part, as BinauralRenderer.early computes it."""
         rend, head = self.renderer, self.renderer.head
-        freqs, weights = rend.band_grid(p.nf)
+        freqs, weights = rend.early_weights(p.nf)
+        m = rend.early_span(p.n, p.nf)
         f = len(freqs)
         if not self._separable:  # e.g. measured HRTFs: (2, K, F) responses
             shadow, ear_delay = head.transfer(p.direction, heading, freqs)
             amp = matmul_one_thread(p.band_amp[None], weights[None])[0].astype(np.float32)
             phase = delay_phasors(p.delay[None] + ear_delay, freqs[1], f) * amp
             spec = np.einsum("ekf,ekf->ef", shadow.astype(np.complex64), phase)
-            return sfft.irfft(spec, p.nf)[:, :min(p.n, p.nf)]
+            return sfft.irfft(spec, p.nf)[:, :m]
         # spec[e](f) = sum_jb basis_j(f) w_b(f) sum_k coef[e,k,j] A[k,b] hi[e,k](m1) lo[e,k](m0), f = 64 m1 + m0:
         # for each (j, b) the sum over arrivals is a (M1, K) x (K, 64) complex matrix product, done as a
         # real float32 one ([re, im] x [[re, im], [-im, re]]) with the output columns interleaved so
@@ -181,7 +182,7 @@ class PairRenderer:
         nb = weights2.shape[0]
         banded = np.einsum("bf,ejbf->ejf", weights2, terms.reshape(2, -1, nb, 2 * f))  # sum over bands, real weights
         spec = np.einsum("jf,ejf->ef", basis, np.ascontiguousarray(banded).view(np.complex64))
-        return sfft.irfft(spec, p.nf)[:, :min(p.n, p.nf)]
+        return sfft.irfft(spec, p.nf)[:, :m]
 
     def _basis(self, nf: int, freqs: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The head's transfer basis (J, F) complex64 and the crossover weights interleaved (B, 2F) float32."""

@@ -14,8 +14,8 @@ Sizes at 10 degree bins (36; 6.76 kB per observation): room_0 (48 x 67) 0.78 GB,
 
 Files: ``<scene>-<key>.npy`` (S, R, bins, 65, 26, 2) float16 and ``<scene>-<key>.json`` beside it
 (written last: a table without its JSON is incomplete) with the shape and a CRC-32 per source. The
-key hashes the acoustic bake, the sound's samples, the head, the bins, the tail-noise seed and
-TABLE_VERSION. Opening in a main process verifies every source (a corrupt table is rebuilt with a
+key hashes the acoustic bake (whose key holds the bake's ENGINE_VERSION), the sound's samples, the
+head, the bins, the tail-noise seed, TABLE_VERSION and the renderer's RENDER_VERSION. Opening in a main process verifies every source (a corrupt table is rebuilt with a
 warning); an env worker verifies a source the first time it reads it and, if it fails, renders that
 source's observations instead, with a warning that says how to rebuild.
 """
@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mjav.acoustics import render
 from mjav.cache import atomic_file, atomic_write_bytes, content_hash
 from mjav.parallel import map_with_progress
 from mjav.paths import keyed_cache_file
@@ -56,9 +57,9 @@ def head_signature(head: Any) -> Any:
 
 
 def table_key(audio: BinauralAudio) -> str:
-    """Content hash of everything a table's observations depend on."""
+    """Content hash of everything a table's observations depend on (the renderer's version included)."""
     return content_hash(audio.bake.meta["key"], audio.sound, head_signature(audio.head), audio.n_bins,
-                        audio.seed, TABLE_VERSION)
+                        audio.seed, TABLE_VERSION, render.RENDER_VERSION)
 
 
 def table_path(audio: BinauralAudio) -> Path:
@@ -191,6 +192,7 @@ def bake_table(audio: BinauralAudio, num_workers: int = 2, progress: bool = True
         crc = map_with_progress(_bake_source, range(shape[0]), _init_worker, (recipe, tmp), num_workers,
                                 desc=f"spectrograms {path.name.split('-')[0]}", unit="source", progress=progress)
     meta = {"shape": list(shape), "crc32": crc, "key": table_key(audio), "version": TABLE_VERSION,
+            "render_version": render.RENDER_VERSION,
             "scene": audio.bake.meta.get("scene"), "sound": audio.sound_key, "heading_bins": audio.n_bins,
             "head": head_signature(audio.head), "seed": audio.seed, "bake": str(audio.bake.path),
             "seconds": round(time.perf_counter() - t0, 1)}
