@@ -201,3 +201,44 @@ def test_lookup_api():
     assert np.all(late.tau > 0) and np.all(late.energy > 0)
     with pytest.raises(IndexError):
         b.arrivals(1, 0)
+
+
+def test_blocked_pairs_of_every_catalog_scene_have_plausible_decay_times():
+    """Receivers behind walls that few tail rays reach gave runaway decay fits (4 kHz RT60 26 s in
+    apartment_0, up to 1e14 s in office_4, against ~1 s in line of sight). Each catalog scene, one
+    source and a few receivers of a coarse lattice (a cheap bake): every band RT60 of a blocked pair,
+    the baked tail's and the T30 measured on its energy response, stays within 0.1 - 4 s. (T30 is NaN
+    where one early reflection takes the Schroeder curve past -35 dB at once: no decay to measure.)"""
+    from mjav.acoustics.bake import scene_points
+    from mjav.scenes.catalog import load_scene, scene_names
+
+    params = AcousticParams(search_rays=500, tail_rays=1000)
+    measured = []
+    for name in scene_names():
+        scene = load_scene(name)
+        src, rec = scene_points(scene, 1.0, params)
+        rng = np.random.default_rng(0)
+        b = bake(scene, src[rng.choice(len(src), 1)], rec[rng.choice(len(rec), min(10, len(rec)), replace=False)],
+                 params, progress=False, num_workers=1, use_cache=False)
+        blocked = np.flatnonzero(~b.arrays["direct_visible"][0])
+        assert len(blocked), name
+        for r in blocked:
+            rt = b.late(0, r).tau * 6 * np.log(10)
+            t30 = b.rt60(0, r)
+            measured.append(np.isfinite(t30))
+            assert np.all((rt > 0.1) & (rt < 4.0)), (name, r, rt)
+            t30 = t30[np.isfinite(t30)]
+            assert np.all((t30 > 0.1) & (t30 < 4.0)), (name, r, t30)
+    assert np.mean(measured) > 0.8  # the T30 check is not vacuous
+
+
+def test_tail_never_starts_before_the_direct_sound():
+    """The tail's onset is quantised to the 5 ms histogram bins: a receiver near the source had its
+    tail start at the bin's start, before distance / c."""
+    scene = shoebox((4.0, 3.0, 2.5))
+    src = np.array([[0.3, 0.3, 1.2]])  # in a corner: scattered rays reach the receivers within 5 ms
+    rec = np.array([[1.0, 0.6, 1.5], [1.3, 0.4, 1.5], [0.8, 1.1, 1.5]])
+    b = bake(scene, src, rec, FAST, progress=False, materials=uniform(0.1, 0.5), num_workers=1, use_cache=False)
+    d = np.linalg.norm(rec - src, axis=1)
+    for r in range(len(rec)):
+        assert np.all(b.late(0, r).onset >= d[r] / C - 1e-6), (r, b.late(0, r).onset, d[r] / C)

@@ -34,7 +34,8 @@ from mjav.scenes.scene import Scene
 log = logging.getLogger(__name__)
 
 #: Bumped whenever the engine's output changes for the same inputs (part of every cache key).
-ENGINE_VERSION = 1
+#: 2: robust band decay fits (tracer.robust_decay), tail onset never before the direct sound's delay.
+ENGINE_VERSION = 2
 
 
 class BakeInputError(MjavError, ValueError):
@@ -93,7 +94,7 @@ def _bake_source(i: int) -> dict[str, np.ndarray]:
     hist = trace_tail(engine, src, rec, n_rays=p.tail_rays, max_order=p.max_order, radius=p.receiver_radius,
                       dt=p.hist_dt, max_time=p.max_time, c=p.speed_of_sound, air=air, n_sectors=p.sectors,
                       step=p.sample_step, energy_floor_db=p.energy_floor_db, rng=rng)
-    late = fit_late(hist, pool=_WORKER["pool"])
+    late = fit_late(hist, pool=_WORKER["pool"], min_onset=np.linalg.norm(rec - src, axis=1) / p.speed_of_sound)
     direct = np.zeros(len(rec), bool)
     direct[ea["receiver"][ea["order"] == 0]] = True
     return {

@@ -11,6 +11,7 @@ the histogram afterwards.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,25 +225,59 @@ def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float):
     return (coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)) + identity(n)).tocsr()
 
 
-def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None) -> dict[str, np.ndarray]:
+#: A receiver's band decay is fitted only where its pooled histogram is smooth enough to carry one:
+#: at least RELIABLE_MIN_EVENTS effective bins ((sum e)^2 / sum e^2), and at least RELIABLE_SMOOTHNESS
+#: of the 2 tau / dt that an exponential decay with the fitted tau would give. A receiver behind walls
+#: that a few rays reach has a step-like Schroeder curve: in apartment_0 its 4 kHz fit gave RT60 26 s
+#: from 3 effective bins (the 1 s exponential wants ~1500), against 0.9 s from all receivers.
+RELIABLE_MIN_EVENTS = 10.0
+RELIABLE_SMOOTHNESS = 0.1
+#: Decay times are kept within this factor of the source's decay over all receivers, per band.
+DECAY_BOUND = 3.0
+
+
+def robust_decay(tau: np.ndarray, pooled: np.ndarray, reference: np.ndarray, dt: float) -> np.ndarray:
+    """Decay times (R, B) with the unreliable fits replaced and all bounded by ``reference`` (B,).
+
+    ``tau`` (R, B) are the fits on the ``pooled`` histograms (R, T, B) (NaN: none). A band whose fit
+    is unreliable (see RELIABLE_MIN_EVENTS) takes the reference times the median ratio fit / reference
+    of the receiver's reliable bands (its room's character, the bands' shape from the reference), or
+    the reference if none is reliable; every band is then kept within DECAY_BOUND of the reference.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        events = pooled.sum(1) ** 2 / (pooled**2).sum(1)
+    ok = np.isfinite(tau) & (events >= RELIABLE_MIN_EVENTS) & (events >= RELIABLE_SMOOTHNESS * 2 * tau / dt)
+    ratio = np.where(ok, tau / reference[None], np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no reliable band
+        own = np.nanmedian(ratio, axis=1)
+    own = np.where(np.isfinite(own), own, 1.0)
+    out = np.where(ok, tau, own[:, None] * reference[None])
+    return np.clip(out, reference[None] / DECAY_BOUND, reference[None] * DECAY_BOUND)
+
+
+def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None,
+             min_onset: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Per receiver: late fluence per band, decay time, onset, and sector fractions.
 
     The tail is modelled as fluence rate ``E / tau * exp(-(t - onset) / tau)`` for t >= onset, with
     ``E`` the recorded late energy and ``onset`` chosen so the model's energy centroid (onset + tau)
-    matches the histogram's, never before the first recorded energy. The decay is fitted on the
-    histograms pooled by ``pool`` (see :func:`neighbour_pool`); receivers whose decay still cannot
-    be fitted (too few rays reached them) take the decay of all receivers together.
+    matches the histogram's, never before the first recorded energy nor before ``min_onset`` (R,)
+    (the direct sound's delay: nothing arrives earlier). The decay is fitted on the histograms
+    pooled by ``pool`` (see :func:`neighbour_pool`); where a receiver's fit is unreliable (too few
+    rays reached it) it follows the decay of all receivers together (:func:`robust_decay`).
     """
     e = h.energy
     t = (np.arange(e.shape[1]) + 0.5) * h.dt
     total = e.sum(1)  # (R, B)
     pooled = e if pool is None else (pool @ e.reshape(len(e), -1)).reshape(e.shape)
-    tau = decay_time(pooled, h.dt)
     glob = decay_time(e.sum(0, keepdims=True), h.dt)[0]
     glob = np.where(np.isfinite(glob), glob, fallback_tau)
-    tau = np.where(np.isfinite(tau), tau, glob[None])
+    tau = robust_decay(decay_time(pooled, h.dt), pooled, glob, h.dt)
     cum = np.cumsum(e.sum(2), axis=1)
     first = np.argmax(cum >= 0.01 * np.maximum(cum[:, -1:], 1e-300), axis=1) * h.dt  # (R,)
+    if min_onset is not None:
+        first = np.maximum(first, np.asarray(min_onset, np.float64))
     with np.errstate(divide="ignore", invalid="ignore"):
         centroid = (e * t[None, :, None]).sum(1) / total
     onset = np.maximum(np.nan_to_num(centroid - tau, nan=0.0), first[:, None])
