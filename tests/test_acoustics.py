@@ -242,3 +242,20 @@ def test_tail_never_starts_before_the_direct_sound():
     d = np.linalg.norm(rec - src, axis=1)
     for r in range(len(rec)):
         assert np.all(b.late(0, r).onset >= d[r] / C - 1e-6), (r, b.late(0, r).onset, d[r] / C)
+
+
+def test_robust_decay_keeps_smooth_fits_and_replaces_runaway_ones():
+    from mjav.acoustics.tracer import decay_time, robust_decay
+
+    dt, t = 0.005, (np.arange(200) + 0.5) * 0.005
+    rng = np.random.default_rng(0)
+    smooth = np.exp(-t / 0.2)[:, None] * rng.uniform(0.8, 1.2, (200, 6))  # a well-sampled receiver, tau 0.2 s
+    sparse = np.zeros((200, 6))
+    sparse[[10, 40, 90, 140, 190], :] = np.array([1.0, 0.6, 0.4, 0.3, 0.2])[:, None]  # five rays: a staircase
+    pooled = np.stack([smooth, sparse])
+    tau = decay_time(pooled, dt)
+    assert np.all(tau[1] > 1.5 * 0.2)  # the raw fit runs long
+    ref = np.full(6, 0.15)
+    out = robust_decay(tau, pooled, ref, dt)
+    np.testing.assert_allclose(out[0], tau[0])  # reliable: kept
+    np.testing.assert_allclose(out[1], ref)  # no reliable band: the reference

@@ -227,11 +227,12 @@ def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float):
 
 #: A receiver's band decay is fitted only where its pooled histogram is smooth enough to carry one:
 #: at least RELIABLE_MIN_EVENTS effective bins ((sum e)^2 / sum e^2), and at least RELIABLE_SMOOTHNESS
-#: of the 2 tau / dt that an exponential decay with the fitted tau would give. A receiver behind walls
-#: that a few rays reach has a step-like Schroeder curve: in apartment_0 its 4 kHz fit gave RT60 26 s
-#: from 3 effective bins (the 1 s exponential wants ~1500), against 0.9 s from all receivers.
+#: of the 2 tau / dt that an exponential decay with the fitted tau would give (tanh(T / 2 tau) of it when
+#: cut at T = max_time; receivers in the source's room measured 0.4-0.6). A receiver behind walls that a
+#: few rays reach has a step-like Schroeder curve: in apartment_0 its 4 kHz fit gave RT60 26 s from 3
+#: effective bins (that decay would give ~1500), against 0.94 s from all receivers.
 RELIABLE_MIN_EVENTS = 10.0
-RELIABLE_SMOOTHNESS = 0.1
+RELIABLE_SMOOTHNESS = 0.25
 #: Decay times are kept within this factor of the source's decay over all receivers, per band.
 DECAY_BOUND = 3.0
 
