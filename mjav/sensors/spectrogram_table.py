@@ -16,8 +16,9 @@ Files: ``<scene>-<key>.npy`` (S, R, bins, 65, 26, 2) float16 and ``<scene>-<key>
 (written last: a table without its JSON is incomplete) with the shape and a CRC-32 per source. The
 key hashes the acoustic bake (whose key holds the bake's ENGINE_VERSION), the sound's samples, the
 head, the bins, the tail-noise seed, TABLE_VERSION and the renderer's RENDER_VERSION. Opening in a
-main process verifies every source (a corrupt table is rebuilt with a warning); an env worker verifies a source the first time it reads it and, if it fails, renders that
-source's observations instead, with a warning that says how to rebuild.
+main process verifies every source (a corrupt table is rebuilt with a warning); an env worker
+verifies a source the first time it reads it and, if it fails, renders that source's observations
+instead, with a warning that says how to rebuild.
 """
 from __future__ import annotations
 
