@@ -41,7 +41,9 @@ def content_hash(*items: Any) -> str:
 @contextlib.contextmanager
 def atomic_file(path: Path) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it is synced and renamed to ``path``
-    (atomically: readers see the old file or the whole new one), on an error deleted."""
+    (atomically: readers see the old file or the whole new one) and the folder synced, so the rename
+    survives a power cut too; on an error (KeyboardInterrupt included) the temporary file is deleted.
+    A process killed outright (SIGKILL) leaves only the temporary ``.<name>.*.tmp``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
@@ -54,6 +56,18 @@ def atomic_file(path: Path) -> Iterator[str]:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_folder(path.parent)
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX; Windows cannot open a folder and needs nothing)."""
+    if os.name != "posix":
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

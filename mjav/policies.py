@@ -238,21 +238,25 @@ class CheckpointPolicy:
     """A trained actor from a ``train`` checkpoint (file or run folder with ``config.yaml`` beside it).
 
     torch and ``train`` are imported here only; the file is read with ``torch.load(weights_only=True)``
-    (``train.runner.load_checkpoint``). The actor is built on the first observation, since its
+    (``train.checkpoints``; a folder: its newest ``model_<k>.pt``). The actor is built on the first observation, since its
     encoders are sized from the observations; ``task`` and ``task_kwargs`` tell which task it was
     trained on, so callers can build a matching environment.
     """
 
-    def __init__(self, path: str | Path, deterministic: bool = False, device: str = "cpu") -> None:
+    def __init__(self, path: str | Path, deterministic: bool = False, device: str = "cpu",
+                 allow_any_class: bool = False) -> None:
+        """Read the checkpoint (a folder: its highest ``model_<k>.pt``) and its run's config.
+
+        ``allow_any_class``: let the config name classes outside mjav, train and rsl_rl (a run folder is code).
+        """
         try:
+            from train.checkpoints import latest_checkpoint, load_checkpoint
             from train.config import load_config
-            from train.ppo import latest_checkpoint
-            from train.runner import load_checkpoint
         except ImportError as exc:
             raise PolicyError(f"checkpoint {path}: the 'train' package is needed to load it ({exc})") from None
         ckpt = latest_checkpoint(path)
-        self.cfg = load_config(ckpt.parent / "config.yaml", device=device)
-        state = load_checkpoint(str(ckpt), device)
+        self.cfg = load_config(ckpt.parent / "config.yaml", device=device, allow_any_class=allow_any_class)
+        state = load_checkpoint(ckpt, device)
         if "actor_state_dict" not in state:
             raise PolicyError(f"checkpoint {ckpt}: no 'actor_state_dict' (keys: {sorted(state)})")
         self._state, self.path, self.device, self.deterministic = state["actor_state_dict"], ckpt, device, deterministic

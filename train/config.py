@@ -21,8 +21,10 @@ from typing import Any
 
 import yaml
 
+from mjav.cache import atomic_write_bytes
 from mjav.errors import MjavError
 from train.presets import AGENTS, BUDGETS
+from train.trust import check_class_names
 
 
 class ConfigError(MjavError, ValueError):
@@ -38,7 +40,7 @@ BASE: dict[str, Any] = {
     "env": {
         "domain": "apartment", "task": "audiopointgoal", "scenes": None, "split": "train", "task_kwargs": {},
         "environment_kwargs": None, "num_envs": None, "num_workers": None, "start_method": None,
-        "step_timeout": 300.0, "max_episode_length": 500,
+        "step_timeout": None, "max_episode_length": 500,
     },
     "runner": {
         "num_steps_per_env": 150, "max_iterations": 4000, "save_interval": 50, "log_interval": 1,
@@ -128,8 +130,9 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def build_config(agent: str, budget: str = "full", overrides: list[str] | None = None) -> dict:
-    """BASE <- AGENTS[agent] <- BUDGETS[budget] <- overrides, validated."""
+def build_config(agent: str, budget: str = "full", overrides: list[str] | None = None,
+                 allow_any_class: bool = False) -> dict:
+    """BASE <- AGENTS[agent] <- BUDGETS[budget] <- overrides, validated (``allow_any_class``: see ``validate``)."""
     if agent not in AGENTS:
         raise ConfigError(f"unknown preset {agent!r}; available: {', '.join(AGENTS)}")
     if budget not in BUDGETS:
@@ -137,7 +140,7 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
     cfg = merge(merge(BASE, AGENTS[agent]), BUDGETS[budget])
     cfg["preset"], cfg["budget"] = agent, budget
     cfg = apply_overrides(cfg, overrides or [])
-    validate(cfg)
+    validate(cfg, allow_any_class)
     return cfg
 
 
@@ -152,8 +155,12 @@ def resolved_num_envs(cfg: dict) -> int:
     return int(cfg["env"]["num_envs"] or ENVS_PER_CORE * (os.cpu_count() or 1))
 
 
-def validate(cfg: dict) -> None:
-    """Raise ConfigError for settings that would fail late or, worse, silently learn nothing."""
+def validate(cfg: dict, allow_any_class: bool = False) -> None:
+    """Raise ConfigError for settings that would fail late or, worse, silently learn nothing.
+
+    ``class_name`` entries must name callables of mjav, train or rsl_rl unless ``allow_any_class``
+    (``--trust-config``): a config is code (``train.trust``).
+    """
     unknown = set(cfg) - set(BASE)
     if unknown:
         raise ConfigError(f"unknown top-level config keys {sorted(unknown)}; known: {sorted(BASE)}")
@@ -185,6 +192,7 @@ def validate(cfg: dict) -> None:
     if alg.get("schedule") == "adaptive" and alg.get("desired_kl") is None:
         raise ConfigError("runner.algorithm.schedule='adaptive' needs runner.algorithm.desired_kl")
     _validate_device(cfg["device"])
+    check_class_names(cfg, allow_any_class, ConfigError)
     constraint = cfg.get("constraint")
     if constraint is not None:
         if not (isinstance(constraint.get("budget_joules"), (int, float)) and constraint["budget_joules"] > 0):
@@ -213,12 +221,16 @@ def _validate_device(device: str) -> None:
 
 
 def save_config(cfg: dict, path: str | Path) -> None:
-    """Write the config as YAML."""
-    Path(path).write_text(yaml.safe_dump(cfg, sort_keys=False))
+    """Write the config as YAML, atomically (a kill leaves the old file or the whole new one)."""
+    atomic_write_bytes(Path(path), yaml.safe_dump(cfg, sort_keys=False).encode())
 
 
-def load_config(path: str | Path, device: str | None = None) -> dict:
-    """Read a config written by ``save_config`` (optionally moved to ``device``) and validate it."""
+def load_config(path: str | Path, device: str | None = None, allow_any_class: bool = False) -> dict:
+    """Read a config written by ``save_config`` (optionally moved to ``device``) and validate it.
+
+    A run folder's config is code to be trusted like a script: its ``class_name`` entries are refused
+    outside mjav, train and rsl_rl unless ``allow_any_class``.
+    """
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"no training config at {path}")
@@ -228,5 +240,5 @@ def load_config(path: str | Path, device: str | None = None) -> dict:
     cfg = merge(BASE, cfg)
     if device is not None:
         cfg["device"] = device
-    validate(cfg)
+    validate(cfg, allow_any_class)
     return cfg

@@ -18,8 +18,8 @@ from typing import Any
 import torch
 
 from train.config import ConfigError, load_config, resolved_num_envs
-from train.ppo import latest_checkpoint, make_env, seed_everything, train_cfg
-from train.runner import CheckpointError, load_checkpoint
+from train.checkpoints import CheckpointError, latest_checkpoint, load_checkpoint
+from train.ppo import make_env, seed_everything, train_cfg
 
 TABLE_HEADER = "| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | energy J |\n|---|---|---|---|---|---|---|\n"
 
@@ -120,6 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--deterministic", action="store_true", help="take the most likely action instead of sampling")
     p.add_argument("--random", action="store_true", help="evaluate a uniform random policy instead")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--trust-config", action="store_true",
+                   help="let the run's config.yaml name classes outside mjav, train and rsl_rl (runs their code)")
     p.add_argument("--out", help="JSON path (default <run>/eval_<split>[_random].json)")
     p.add_argument("--markdown", help="markdown table path (default beside the JSON, .md)")
     return p
@@ -132,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
         ckpt = latest_checkpoint(args.checkpoint)
-        cfg = load_config(ckpt.parent / "config.yaml", device=args.device)
+        cfg = load_config(ckpt.parent / "config.yaml", device=args.device, allow_any_class=args.trust_config)
         num_envs = args.num_envs or resolved_num_envs(cfg)
         report = evaluate(cfg, None if args.random else str(ckpt), args.episodes, args.split, num_envs,
                           seed=args.seed, deterministic=args.deterministic, device=args.device)

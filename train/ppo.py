@@ -7,13 +7,15 @@
     torchrun --standalone --nproc_per_node=4 -m train.ppo --preset audiopointgoal --device cuda   # 4 GPUs
 
 A run directory holds ``config.yaml`` (the full config), ``model_<k>.pt`` checkpoints and tensorboard logs.
+Both are written atomically; ``--resume`` continues the newest checkpoint that loads. SIGTERM / Ctrl-C stop
+the run cleanly (a save in progress is finished first) with exit code 128 + the signal number.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import random
-import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +26,9 @@ from mjav.envs.vec import MjavVecEnv, SuiteEnvFactory
 from train.config import (ConfigError, apply_overrides, build_config, load_config, resolved_num_envs, save_config,
                           validate)
 from train.constrained import LagrangianEnergy
+from train.checkpoints import CheckpointError, checkpoint_files, newest_readable, remove_stale_temporaries, set_aside
+from train.checkpoints import latest_checkpoint  # noqa: F401 - its former home; callers import it from here
+from train.interrupt import TrainingInterrupted, stop_on_signals
 from train.presets import AGENTS, BUDGETS
 from train.runner import MjavRunner
 
@@ -98,15 +103,27 @@ def train_cfg(cfg: dict, obs_keys: list[str]) -> dict:
     return runner
 
 
-def latest_checkpoint(path: str | Path) -> Path:
-    """``path`` itself if a file, else the highest-numbered ``model_<k>.pt`` in the folder."""
-    path = Path(path)
-    if path.is_file():
-        return path
-    found = sorted(path.glob("model_*.pt"), key=lambda p: int(re.findall(r"\d+", p.stem)[-1]))
-    if not found:
-        raise ConfigError(f"no checkpoint (model_<k>.pt) in {path}")
-    return found[-1]
+def _note(line: str) -> None:
+    print(f"mjav-train: {line}", file=sys.stderr, flush=True)
+
+
+def resume_from(runner: MjavRunner, resume: str | Path, rank: int = 0) -> Path | None:
+    """Load the newest checkpoint of ``resume`` (a file or run folder) that loads into ``runner``.
+
+    An unreadable newer checkpoint (cut short by an old, non-atomic save or a damaged disk) is named in one
+    line and renamed to ``model_<k>.pt.broken`` (never deleted; the resumed run would overwrite it). No
+    checkpoint at all: training starts at iteration 0 with the folder's config. Returns the file loaded.
+    """
+    found, state, skipped = newest_readable(resume, runner.device)
+    for path, why in skipped:
+        kept = set_aside(path) if rank == 0 else path
+        _note(f"skipped unreadable checkpoint {path.name} ({why}); kept as {kept.name}")
+    if found is None:
+        _note(f"no checkpoint yet in {resume}: starting at iteration 0 with its config.yaml")
+        return None
+    runner.load_state(state, found)
+    _note(f"resuming {found}: continues with iteration {runner.current_learning_iteration}")
+    return found
 
 
 def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None) -> MjavRunner:
@@ -116,6 +133,10 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None) -> M
     run_dir = Path(run_dir)
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
+        if resume is not None:
+            stale = remove_stale_temporaries(run_dir)
+            if stale:
+                _note(f"removed {len(stale)} temporary file(s) of interrupted saves ({stale[0].name}, ...)")
         save_config(cfg, run_dir / "config.yaml")
     num_envs = resolved_num_envs(cfg)
     env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + rank * num_envs))  # distinct envs per rank
@@ -123,7 +144,7 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None) -> M
         runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
                             cfg["optimizer"], cfg.get("threads"))
         if resume is not None:
-            runner.load(str(latest_checkpoint(resume)))
+            resume_from(runner, resume, rank)
         remaining = cfg["runner"]["max_iterations"] - runner.current_learning_iteration
         if remaining > 0:
             runner.learn(remaining)
@@ -145,7 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--num-envs", type=int, help="parallel environments (default: 8 per core, in one worker process per core)")
     p.add_argument("--log-dir", default="runs", help="root of run folders (default runs/)")
     p.add_argument("--run-name", help="run folder name (default <budget>_s<seed>)")
-    p.add_argument("--resume", help="checkpoint file or run folder to continue (its config.yaml is used)")
+    p.add_argument("--resume", help="checkpoint file or run folder to continue (its config.yaml is used; a folder: "
+                                    "its newest checkpoint that loads)")
+    p.add_argument("--trust-config", action="store_true",
+                   help="let config class_name entries name callables outside mjav, train and rsl_rl (runs their code)")
     p.add_argument("--eval", type=int, default=0, metavar="N",
                    help="after training, evaluate the policy and a random policy on N held-out (val) episodes")
     return p
@@ -166,19 +190,28 @@ def _cli_overrides(args: argparse.Namespace) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point of ``mjav-train``."""
     args = _parser().parse_args(argv)
+    trust, run_dir = args.trust_config, None
     try:
-        ckpt = None
-        if args.resume:
-            ckpt = latest_checkpoint(args.resume)
-            run_dir = ckpt.parent
-            cfg = apply_overrides(load_config(run_dir / "config.yaml"), _cli_overrides(args))
-            validate(cfg)
-        else:
-            cfg = build_config(args.preset, args.budget, _cli_overrides(args))
-            run_dir = Path(args.log_dir) / args.preset / (args.run_name or f"{args.budget}_s{cfg['seed']}")
-        train(cfg, run_dir, resume=ckpt)
-    except ConfigError as exc:
+        with stop_on_signals():  # SIGTERM / SIGINT: TrainingInterrupted, workers closed by the finally blocks
+            resume = None
+            if args.resume:
+                resume = Path(args.resume)
+                if not resume.exists():
+                    raise ConfigError(f"--resume {resume}: no such checkpoint file or run folder")
+                run_dir = resume if resume.is_dir() else resume.parent
+                cfg = apply_overrides(load_config(run_dir / "config.yaml", allow_any_class=trust), _cli_overrides(args))
+                validate(cfg, allow_any_class=trust)
+            else:
+                cfg = build_config(args.preset, args.budget, _cli_overrides(args), allow_any_class=trust)
+                run_dir = Path(args.log_dir) / args.preset / (args.run_name or f"{args.budget}_s{cfg['seed']}")
+            train(cfg, run_dir, resume=resume)
+    except (ConfigError, CheckpointError) as exc:
         raise SystemExit(f"mjav-train: {exc}") from None
+    except TrainingInterrupted as exc:
+        done = checkpoint_files(run_dir) if run_dir is not None and run_dir.is_dir() else []
+        last = f"last checkpoint {done[-1].name}" if done else "no checkpoint yet"
+        print(f"mjav-train: stopped by {exc}; {last}; continue with: mjav-train --resume {run_dir}", file=sys.stderr)
+        return 128 + exc.signum
     print(f"run folder: {run_dir}")
     if args.eval > 0:
         from train import eval as evaluation  # deferred: only this path needs it

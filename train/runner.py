@@ -1,12 +1,14 @@
 """rsl-rl's OnPolicyRunner with safe checkpoints, Adam settings, a periodic console table and a progress bar.
 
 Checkpoint ``model_<k>.pt`` holds the state after iteration ``k`` (0-based): tensors and plain containers
-only, read back with ``torch.load(weights_only=True)``. Resuming from it continues with iteration k + 1.
+only, written atomically and read back with ``torch.load(weights_only=True)`` (``train.checkpoints``).
+Resuming from it continues with iteration k + 1.
 """
 from __future__ import annotations
 
 import contextlib
 import io
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -15,21 +17,10 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 from tqdm import tqdm
 
-from mjav.errors import MjavError
+from train.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
+from train.interrupt import signals_deferred
 
-
-class CheckpointError(MjavError, ValueError):
-    """A checkpoint that cannot be read or does not fit the model."""
-
-
-def load_checkpoint(path: str, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Read a checkpoint safely (``weights_only=True``: no arbitrary code is unpickled)."""
-    try:
-        return torch.load(path, map_location=map_location, weights_only=True)
-    except FileNotFoundError:
-        raise CheckpointError(f"checkpoint not found: {path}") from None
-    except Exception as exc:  # noqa: BLE001 - a corrupt or unsafe file; say which
-        raise CheckpointError(f"cannot read checkpoint {path}: {type(exc).__name__}: {exc}") from None
+__all__ = ["CheckpointError", "MjavRunner", "load_checkpoint"]
 
 
 class _PeriodicLogger(Logger):
@@ -92,16 +83,27 @@ class MjavRunner(OnPolicyRunner):
         super().learn(num_learning_iterations, init_at_random_ep_len)
 
     def save(self, path: str, infos: dict | None = None) -> None:
-        """Save models, optimizer, iteration and (plain) infos, including the constraint's multiplier."""
+        """Save models, optimizer, iteration and (plain) infos, including the constraint's multiplier.
+
+        Atomic (``train.checkpoints.save_checkpoint``); a SIGTERM/SIGINT arriving meanwhile waits for the end.
+        """
         infos = dict(infos or {})
         if hasattr(self.env, "state_dict"):
             infos["env_state"] = self.env.state_dict()
-        super().save(path, infos)
+        saved = self.alg.save()  # rsl-rl's save, with its non-atomic torch.save replaced
+        saved["iter"] = self.current_learning_iteration
+        saved["infos"] = infos
+        with signals_deferred():
+            save_checkpoint(saved, path)
+        self.logger.save_model(path, self.current_learning_iteration)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
              map_location: str | None = None) -> dict:
         """Load a checkpoint safely; the next ``learn`` continues after the saved iteration."""
-        loaded = load_checkpoint(path, map_location or self.device)
+        return self.load_state(load_checkpoint(path, map_location or self.device), path, load_cfg, strict)
+
+    def load_state(self, loaded: dict, path: str | Path, load_cfg: dict | None = None, strict: bool = True) -> dict:
+        """Apply a checkpoint already read (``load_checkpoint``) from ``path``; returns its infos."""
         try:
             load_iteration = self.alg.load(loaded, load_cfg, strict)
         except (RuntimeError, KeyError) as exc:

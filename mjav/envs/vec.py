@@ -10,6 +10,13 @@ function, a ``functools.partial`` of one, or ``SuiteEnvFactory``). Workers start
 default (fast to start and to exit; the factory's module is preloaded once), else by spawn. A worker that raises sends its traceback
 and the parent re-raises it as ``EnvWorkerError`` naming the env, scene and episode; a worker that dies or
 hangs is detected by polling with a liveness check and a timeout, never by blocking forever.
+
+Timeouts: building and the first reset get ``start_timeout`` (900 s: scene builds and acoustic bakes
+run there). A step's allowance is derived from what was measured (``step_timeout=None``, the default):
+STEP_TIMEOUT_FACTOR x the slowest of the steps so far and of that first reset, at least
+``min_step_timeout`` (30 s). The first reset counts because a step may reset all of a worker's
+envs (episodes end inside ``step``) and it carries the first-use costs, so the first steps, before any
+step was timed, get at least 20x the reset. A number fixes the allowance instead.
 """
 from __future__ import annotations
 
@@ -33,6 +40,8 @@ from mjav.envs.worker import SuiteEnvFactory, one_thread_per_worker, worker_main
 from mjav.errors import InvalidActionError, MjavError
 
 EnvFactory = Callable[[int, int], dm_env.Environment]
+#: A step is given this many times the slowest step (or the first reset) measured before it is reported hung.
+STEP_TIMEOUT_FACTOR = 20.0
 
 
 class EnvWorkerError(MjavError, RuntimeError):
@@ -51,12 +60,16 @@ class MjavVecEnv(VecEnv):
         device: str | torch.device = "cpu",
         max_episode_length: int = 500,
         start_method: str | None = None,
-        step_timeout: float = 300.0,
+        step_timeout: float | None = None,
         start_timeout: float = 900.0,
+        min_step_timeout: float = 30.0,
         track_energy: str | None = None,
         cfg: dict | None = None,
     ) -> None:
         """Start the workers, build and reset every env (``start_timeout`` covers scene building).
+
+        ``step_timeout`` None derives each step's allowance from the measured step and reset times (module
+        docstring); a number fixes it.
 
         ``track_energy`` names a cumulative ``env.metrics()`` entry (e.g. ``"energy_joules"``) whose increase
         each step is returned as ``extras["step_energy"]`` (N,), for energy-constrained training.
@@ -69,7 +82,9 @@ class MjavVecEnv(VecEnv):
         self.device = torch.device(device)
         self.max_episode_length = int(max_episode_length)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
-        self.step_timeout, self.track_energy = float(step_timeout), track_energy
+        self._fixed_step_timeout = None if step_timeout is None else float(step_timeout)
+        self.min_step_timeout, self.track_energy = float(min_step_timeout), track_energy
+        self._slowest_step = self._reset_seconds = 0.0
         self.base_seed = int(base_seed)
         self.cfg = dict(cfg or {}, num_envs=self.num_envs, num_workers=workers, base_seed=self.base_seed)
         self._factory = env_factory
@@ -105,8 +120,10 @@ class MjavVecEnv(VecEnv):
                 layout[key] = (shm.name, full)
             self._broadcast(lambda w: ("buffers", layout))
             self._gather(start_timeout, "start")
+            started = time.monotonic()
             self._broadcast(lambda w: ("reset", None))
             self._gather(start_timeout, "reset")
+            self._reset_seconds = time.monotonic() - started
         except BaseException:
             self.close()
             raise
@@ -120,7 +137,20 @@ class MjavVecEnv(VecEnv):
             except (BrokenPipeError, OSError):
                 self._raise(w, None, "it closed its pipe")
 
-    def _gather(self, timeout: float, phase: str) -> list[Any]:
+    @property
+    def step_timeout(self) -> float:
+        """Seconds the next step may take before its worker is reported hung (see the module docstring)."""
+        if self._fixed_step_timeout is not None:
+            return self._fixed_step_timeout
+        return max(self.min_step_timeout, STEP_TIMEOUT_FACTOR * max(self._slowest_step, self._reset_seconds))
+
+    def _timeout_basis(self) -> str:
+        if self._fixed_step_timeout is not None:
+            return "the fixed step_timeout"
+        return (f"{STEP_TIMEOUT_FACTOR:.0f}x the slowest step ({self._slowest_step:.3g} s) or first reset "
+                f"({self._reset_seconds:.3g} s) seen, at least {self.min_step_timeout:.0f} s; set step_timeout to change it")
+
+    def _gather(self, timeout: float, phase: str, basis: str = "") -> list[Any]:
         """Collect one reply per worker, polling so that a dead or hung worker raises instead of blocking."""
         results: list[Any] = [None] * len(self._conns)
         pending = dict(enumerate(self._conns))
@@ -129,7 +159,7 @@ class MjavVecEnv(VecEnv):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 w = next(iter(pending))
-                self._raise(w, None, f"no reply within {timeout:.0f} s during {phase}")
+                self._raise(w, None, f"no reply within {timeout:.0f} s during {phase}" + (f" ({basis})" if basis else ""))
             ready = mp_connection.wait(list(pending.values()), timeout=min(1.0, remaining))
             for w, conn in list(pending.items()):
                 if conn in ready:
@@ -202,8 +232,10 @@ class MjavVecEnv(VecEnv):
         if self._closed:
             raise EnvWorkerError("step() on a closed MjavVecEnv")
         idx = self.action_indices(actions)
+        started = time.monotonic()
         self._broadcast(lambda w: ("step", idx[self._slices[w]]))
-        results = self._gather(self.step_timeout, "step")
+        results = self._gather(self.step_timeout, "step", self._timeout_basis())
+        self._slowest_step = max(self._slowest_step, time.monotonic() - started)
         rewards = np.concatenate([r["rewards"] for r in results])
         dones = np.concatenate([r["dones"] for r in results])
         time_outs = np.concatenate([r["time_outs"] for r in results])
