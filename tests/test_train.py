@@ -130,3 +130,25 @@ def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
     assert cfg["env"]["task_kwargs"]["spectrogram_table"] == "off"
     assert cfg["runner"]["check_for_nan"] is False
     assert build_config("pointgoal", "test", ["runner.check_for_nan=no"])["runner"]["check_for_nan"] is False
+
+
+def test_resume_skips_a_cut_short_checkpoint_and_keeps_it(run: Path, tmp_path: Path, capsys) -> None:
+    import shutil
+
+    from train.checkpoints import checkpoint_files
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    (copy / "model_best.pt").write_bytes(b"a user's file: not a checkpoint name")  # was an IndexError
+    *older, newest = checkpoint_files(copy)
+    data = newest.read_bytes()
+    newest.write_bytes(data[: len(data) // 2])  # what a kill inside a pre-atomic save left
+    (copy / f".{newest.name}.abc123.tmp").write_bytes(b"partial")  # and what a kill inside an atomic one leaves
+    assert train_main(["--resume", str(copy), "--iterations", str(int(newest.stem.split("_")[1]) + 1)]) == 0
+    err = capsys.readouterr().err
+    skipped = [line for line in err.splitlines() if "skipped unreadable checkpoint" in line]
+    assert len(skipped) == 1 and newest.name in skipped[0] and f"kept as {newest.name}.broken" in skipped[0]
+    assert f"resuming {older[-1]}" in err and "removed 1 temporary file" in err
+    assert (copy / f"{newest.name}.broken").read_bytes() == data[: len(data) // 2], "never deleted"
+    assert load_checkpoint(str(newest))["iter"] == int(newest.stem.split("_")[1]), "redone from the older one"
+    assert not list(copy.glob(".*.tmp")) and (copy / "model_best.pt").exists()

@@ -43,6 +43,11 @@ class _PeriodicLogger(Logger):
         if (it + 1) % self.interval == 0 or it + 1 == total_it:
             tqdm.write(buffer.getvalue())
 
+    def abort_logging_writer(self) -> None:
+        """An interrupted run: close the bar too, so that the one-line exit message starts on its own line."""
+        super().abort_logging_writer()
+        self.bar.close()
+
     def stop_logging_writer(self) -> None:
         super().stop_logging_writer()
         self.bar.close()
