@@ -23,11 +23,11 @@ import numpy as np
 import torch
 
 from mjav.envs.vec import MjavVecEnv, SuiteEnvFactory
+from train.checkpoints import CheckpointError, checkpoint_files, newest_readable, remove_stale_temporaries, set_aside
+from train.checkpoints import latest_checkpoint  # noqa: F401 - its former home; callers import it from here
 from train.config import (ConfigError, apply_overrides, build_config, load_config, resolved_num_envs, save_config,
                           validate)
 from train.constrained import LagrangianEnergy
-from train.checkpoints import CheckpointError, checkpoint_files, newest_readable, remove_stale_temporaries, set_aside
-from train.checkpoints import latest_checkpoint  # noqa: F401 - its former home; callers import it from here
 from train.interrupt import TrainingInterrupted, stop_on_signals
 from train.presets import AGENTS, BUDGETS
 from train.runner import MjavRunner

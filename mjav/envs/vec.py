@@ -13,10 +13,10 @@ hangs is detected by polling with a liveness check and a timeout, never by block
 
 Timeouts: building and the first reset get ``start_timeout`` (900 s: scene builds and acoustic bakes
 run there). A step's allowance is derived from what was measured (``step_timeout=None``, the default):
-STEP_TIMEOUT_FACTOR x the slowest of the steps so far and of that first reset, at least
-``min_step_timeout`` (30 s). The first reset counts because a step may reset all of a worker's
-envs (episodes end inside ``step``) and it carries the first-use costs, so the first steps, before any
-step was timed, get at least 20x the reset. A number fixes the allowance instead.
+STEP_TIMEOUT_FACTOR (20) x the slowest step so far, RESET_TIMEOUT_FACTOR (5) x that first reset, and at
+least ``min_step_timeout`` (30 s). The reset counts because episodes end and reset inside ``step``, all of a
+worker's envs at once when they truncate together, and the first reset also carries the first-use costs:
+so the first steps, before such a step has been timed, are not cut short. A number fixes the allowance.
 """
 from __future__ import annotations
 
@@ -42,6 +42,8 @@ from mjav.errors import InvalidActionError, MjavError
 EnvFactory = Callable[[int, int], dm_env.Environment]
 #: A step is given this many times the slowest step (or the first reset) measured before it is reported hung.
 STEP_TIMEOUT_FACTOR = 20.0
+#: ... and this many times the first reset of all envs (a step may reset all of a worker's envs at once).
+RESET_TIMEOUT_FACTOR = 5.0
 
 
 class EnvWorkerError(MjavError, RuntimeError):
@@ -142,13 +144,15 @@ class MjavVecEnv(VecEnv):
         """Seconds the next step may take before its worker is reported hung (see the module docstring)."""
         if self._fixed_step_timeout is not None:
             return self._fixed_step_timeout
-        return max(self.min_step_timeout, STEP_TIMEOUT_FACTOR * max(self._slowest_step, self._reset_seconds))
+        return max(self.min_step_timeout, STEP_TIMEOUT_FACTOR * self._slowest_step,
+                   RESET_TIMEOUT_FACTOR * self._reset_seconds)
 
     def _timeout_basis(self) -> str:
         if self._fixed_step_timeout is not None:
             return "the fixed step_timeout"
-        return (f"{STEP_TIMEOUT_FACTOR:.0f}x the slowest step ({self._slowest_step:.3g} s) or first reset "
-                f"({self._reset_seconds:.3g} s) seen, at least {self.min_step_timeout:.0f} s; set step_timeout to change it")
+        return (f"{STEP_TIMEOUT_FACTOR:.0f}x the slowest step ({self._slowest_step:.3g} s), {RESET_TIMEOUT_FACTOR:.0f}x "
+                f"the first reset ({self._reset_seconds:.3g} s), at least {self.min_step_timeout:.0f} s; "
+                "set step_timeout to change it")
 
     def _gather(self, timeout: float, phase: str, basis: str = "") -> list[Any]:
         """Collect one reply per worker, polling so that a dead or hung worker raises instead of blocking."""
