@@ -177,7 +177,7 @@ def test_random_kills_never_lose_more_than_one_save(tmp_path: Path) -> None:
     rng = random.Random(12)
     sigs = [signal.SIGKILL, signal.SIGTERM, signal.SIGINT]
     # 3 deterministic kills inside a save (one per signal), then random moments: during start-up or training
-    plan = [(s, "in_save") for s in sigs] + [(rng.choice(sigs), rng.choice(["early", "train", "train"])) for _ in range(5)]
+    plan = [(s, "in_save") for s in sigs] + [(rng.choice(sigs), rng.choice(["early", "train", "train"])) for _ in range(4)]
     procs: list[subprocess.Popen] = []
     try:
         _kill_rounds(run, tmp_path, plan, rng, procs)

@@ -84,7 +84,7 @@ def checkpoint_files(folder: str | Path) -> list[Path]:
 
 def newest_readable(path: str | Path, map_location: str | torch.device = "cpu", note: Callable[[str], None] | None = None
                     ) -> tuple[Path | None, dict[str, Any] | None, list[tuple[Path, str]]]:
-    """The checkpoint to continue or evaluate: ``(file, its state, [(unreadable file, why), ...])``.
+    """The checkpoint to continue (``--resume``): ``(file, its state, [(unreadable file, why), ...])``.
 
     ``path`` a file: that file (a CheckpointError if it cannot be read). ``path`` a folder: its newest
     ``model_<k>.pt`` that loads, each unreadable newer one reported through ``note`` in one line and
