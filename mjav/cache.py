@@ -104,9 +104,10 @@ def content_hash(*items: Any) -> str:
 @contextlib.contextmanager
 def atomic_file(path: Path) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it is synced and renamed to ``path``
-    (atomically: readers see the old file or the whole new one), on an error deleted. A writer
-    killed before either (kill -9, out of memory) leaves its temporary file behind; the next write
-    into the same folder removes it (:func:`clean_stale_temps`)."""
+    (atomically: readers see the old file or the whole new one) and the folder synced, so the rename
+    survives a power cut too; on an error (KeyboardInterrupt included) the temporary file is deleted.
+    A writer killed outright (kill -9, out of memory) leaves its temporary ``.<name>.*.tmp`` behind;
+    the next write into the same folder removes it (:func:`clean_stale_temps`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     clean_stale_temps(path.parent)
     fd, tmp = _locked_temp(path)
@@ -116,12 +117,24 @@ def atomic_file(path: Path) -> Iterator[str]:
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        _fsync_folder(path.parent)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     finally:
         _release_temp(fd, tmp)
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX; Windows cannot open a folder and needs nothing)."""
+    if os.name != "posix":
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
