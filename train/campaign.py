@@ -25,8 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
-import re
 import shutil
 import time
 from pathlib import Path
@@ -36,7 +34,7 @@ import torch
 
 from mjav.cache import atomic_file
 from mjav.paths import cache_dir
-from train.config import ConfigError, build_config, load_config, save_config
+from train.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -48,39 +46,19 @@ CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 
 
-def parse_frames(text: str | int) -> int:
-    """``4M``, ``2.5M``, ``500k`` or ``4000000`` -> frames."""
-    if isinstance(text, int):
-        return text
-    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([kKmM]?)\s*", str(text))
-    if not m:
-        raise ConfigError(f"frames {text!r}: write a number of frames such as 4M, 2.5M, 500k or 4000000")
-    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[m.group(2).lower()]
-    if value < 1:
-        raise ConfigError(f"frames {text!r}: must be at least 1")
-    return int(round(value))
-
-
-def frames_per_iteration(cfg: dict) -> int:
-    """Frames one PPO iteration collects: envs x steps per env."""
-    from train.config import resolved_num_envs
-
-    return resolved_num_envs(cfg) * int(cfg["runner"]["num_steps_per_env"])
-
-
 class Campaign:
     """The campaign's state on disk and the steps that advance it (see the module docstring)."""
 
     def __init__(self, frames: int, runs_dir: Path, results_dir: Path, agents: tuple[str, ...] = ORDER,
                  milestones: tuple[int, ...] | None = None, curve_every: int = 250_000, curve_episodes: int = 100,
-                 test_episodes: int = 1000, overrides: list[str] | None = None, log=print) -> None:
+                 test_episodes: int = 1000, overrides: list[str] | None = None, log=None) -> None:
         self.frames = frames
         self.milestones = tuple(sorted(milestones or {frames // 2, frames}))
         self.runs_dir, self.results_dir = Path(runs_dir), Path(results_dir)
         self.agents, self.curve_every = agents, curve_every
         self.curve_episodes, self.test_episodes = curve_episodes, test_episodes
         self.overrides = list(overrides or [])
-        self.log = log
+        self.log = log or _log
 
     # ------------------------------------------------------------------ paths and state
     def run_dir(self, agent: str) -> Path:
@@ -112,14 +90,19 @@ class Campaign:
         except (OSError, ValueError):
             return None
 
-    def frames_done(self, agent: str, cfg: dict) -> int:
-        """Frames of the newest checkpoint of the agent's run that loads (0 without one)."""
-        from train.ppo import newest_loadable_checkpoint
+    def _newest(self, agent: str) -> tuple[Path | None, dict | None]:
+        """The newest checkpoint of the agent's run that reads, and its contents (None, None without one)."""
+        from train.checkpoints import newest_readable
 
-        found = newest_loadable_checkpoint(self.run_dir(agent))
-        if found is None:
-            return 0
-        return (found[1] + 1) * frames_per_iteration(cfg)
+        if not self.run_dir(agent).is_dir():
+            return None, None
+        found, state, _ = newest_readable(self.run_dir(agent))
+        return found, state
+
+    def frames_done(self, agent: str, cfg: dict) -> int:
+        """Frames of the newest checkpoint of the agent's run that reads (0 without one)."""
+        _, state = self._newest(agent)
+        return 0 if state is None else (int(state["iter"]) + 1) * frames_per_iteration(cfg)
 
     def evaluated_frames(self, agent: str) -> int:
         """Frames of the agent's shipped test evaluation (0 without one)."""
@@ -151,9 +134,11 @@ class Campaign:
                 done = int(init["frames"])
                 self.log(f"campaign: {agent}: no run folder in {run_dir}; starting from the committed weights at "
                          f"{done:,} frames ({self.out_dir(agent)}) with a fresh optimizer")
+        if init is None and done > 0 and (done >= target or done % self.curve_every < fpi):
+            self.curve_point(agent, cfg, done)  # a run killed between training and its curve point
         while done < target:
             point = min(target, (done // self.curve_every + 1) * self.curve_every)
-            cfg["runner"]["max_iterations"] = math.ceil(point / fpi)
+            cfg = resolve_budget({**cfg, "frames": point})
             self.log(f"campaign: {agent}: training {done:,} -> {cfg['runner']['max_iterations'] * fpi:,} frames")
             self._train(cfg, run_dir, init)
             init = None
@@ -162,18 +147,15 @@ class Campaign:
         self.finish(agent, cfg, done)
 
     def _train(self, cfg: dict, run_dir: Path, init: dict | None) -> None:
-        from train.ppo import newest_loadable_checkpoint, train
+        from train.ppo import train
 
-        resume = run_dir if newest_loadable_checkpoint(run_dir) is not None else None
-        train(cfg, run_dir, resume=resume, initial_weights=init)
+        train(cfg, run_dir, resume=run_dir if init is None else None, initial_weights=init)
 
     def _checkpoint(self, agent: str) -> Path:
-        from train.ppo import newest_loadable_checkpoint
-
-        found = newest_loadable_checkpoint(self.run_dir(agent))
+        found, _ = self._newest(agent)
         if found is None:
             raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} after training")
-        return found[0]
+        return found
 
     def _evaluate(self, agent: str, split: str, episodes: int) -> dict:
         from train.eval import evaluate
@@ -185,7 +167,9 @@ class Campaign:
     def curve_point(self, agent: str, cfg: dict, frames: int) -> None:
         """One row of the learning curve: the policy at ``frames`` on the val episodes (once per point)."""
         path = self.run_dir(agent) / "curve.csv"
-        rows = read_curve(path)
+        # the union of the run's and the shipped curve: on a new machine the run folder starts empty
+        rows = list({int(r["frames"]): r for r in read_curve(self.out_dir(agent) / "curve.csv") + read_curve(path)}
+                    .values())
         if any(int(r["frames"]) == frames for r in rows):
             return
         t0 = time.perf_counter()
@@ -224,7 +208,7 @@ class Campaign:
             return None
         actor = torch.load(out / "policy.pt", map_location="cpu", weights_only=True)
         critic = torch.load(out / "critic.pt", map_location="cpu", weights_only=True)
-        return {"frames": int(actor["frames"]),
+        return {"frames": int(actor["frames"]), "iter": int(actor["iter"]),
                 "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
                 "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()}}
 
@@ -265,6 +249,10 @@ class Campaign:
             lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
                          f"curve points {curve}")
         return "\n".join(lines)
+
+
+def _log(line: str) -> None:
+    print(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {line}", flush=True)
 
 
 def export_weights(checkpoint: Path, out: Path, frames: int) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjav.results import bootstrap_interval, pooled_rate
+from mjav.results import bootstrap_interval, pooled_rates
 
 #: the reference paper's Tables 1 and 2: agent -> (task label, sensors, success, SPL, turn-on rate)
 REFERENCE = {
@@ -56,15 +56,11 @@ def _mean(report: dict, key: str, digits: int = 1) -> str:
 
 def _rates(report: dict) -> tuple[str, str]:
     """(depth requests per action, depth frames per observation), each 'pooled (per-episode mean)'."""
+    pooled = pooled_rates(report["episodes"])
     out = []
-    for rate, numerator, denominator in (("depth_request_rate", "depth_requests", "num_actions"),
-                                         ("depth_on_rate", "depth_frames", "num_observations")):
-        pooled = pooled_rate(report["episodes"], numerator, denominator)
+    for rate in ("depth_request_rate", "depth_on_rate"):
         per_episode = report.get("mean", {}).get(rate)
-        if per_episode is None:
-            out.append("—")
-        else:
-            out.append(f"{pooled:.3f} ({float(per_episode):.3f})")
+        out.append("—" if per_episode is None else f"{pooled.get(rate, math.nan):.3f} ({float(per_episode):.3f})")
     return out[0], out[1]
 
 

@@ -1,0 +1,61 @@
+"""The reference campaign on a toy scale: it trains, evaluates and ships each agent, is idempotent, and
+continues from the committed milestone weights on a machine without the run folders."""
+import csv
+import json
+
+import pytest
+import torch
+
+campaign_mod = pytest.importorskip("train.campaign")
+
+#: the smallest run of the protocol: one scene, 2 envs x 8 steps (16 frames an iteration), tiny nets
+TOY = ["env.scenes=[room_0]", "env.num_envs=2", "env.num_workers=1", "runner.num_steps_per_env=8",
+       "runner.save_interval=1", "runner.actor.encoder_dim=16", "runner.actor.rnn_hidden_dim=16",
+       "env.task_kwargs.depth_size=40", "env.task_kwargs.num_goals=8"]
+
+
+def _campaign(tmp_path, frames, lines, runs="runs"):
+    return campaign_mod.Campaign(frames, tmp_path / runs, tmp_path / "results", agents=("pointgoal",),
+                                 milestones=(frames // 2, frames), curve_every=16, curve_episodes=2,
+                                 test_episodes=3, overrides=TOY, log=lines.append)
+
+
+def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)  # scripted bounds: tested apart
+    lines: list[str] = []
+    c = _campaign(tmp_path, 64, lines)
+    c.run()
+    out = tmp_path / "results" / "pointgoal"
+    report = json.loads((out / "eval_test.json").read_text())
+    assert report["frames"] == 64 and report["num_episodes"] == 3 and report["split"] == "test"
+    with open(out / "curve.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["frames"]) for r in rows] == [16, 32, 48, 64]  # one point per 16 frames, none twice
+    policy = torch.load(out / "policy.pt", weights_only=True)
+    assert policy["frames"] == 64 and all(v.dtype == torch.float16 for v in policy["actor_state_dict"].values()
+                                          if v.is_floating_point())
+    assert (out / "config.yaml").exists() and "| PointGoal | Depth | 64 | " in (tmp_path / "results" / "README.md").read_text()
+
+    # started again: nothing is trained or evaluated twice
+    lines.clear()
+    _campaign(tmp_path, 64, lines).run()
+    assert not any("training" in line or "test success" in line for line in lines), lines
+
+    # a new machine: no run folder, a larger budget -> continues from the committed weights at 64 frames
+    lines.clear()
+    _campaign(tmp_path, 96, lines, runs="fresh_runs").run()
+    assert any("starting from the committed weights at 64 frames" in line for line in lines), lines
+    assert not any("training 0 ->" in line for line in lines)
+    assert json.loads((out / "eval_test.json").read_text())["frames"] == 96
+    with open(out / "curve.csv") as f:
+        assert [int(r["frames"]) for r in csv.DictReader(f)] == [16, 32, 48, 64, 80, 96]  # the old points kept
+
+
+def test_constrained_needs_the_scheduled_agents_energy(tmp_path):
+    c = campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("constrained",))
+    with pytest.raises(campaign_mod.ConfigError, match="train and evaluate 'scheduled' first"):
+        c.config("constrained")
+    out = tmp_path / "results" / "scheduled"
+    out.mkdir(parents=True)
+    (out / "eval_test.json").write_text(json.dumps({"mean": {"energy_depth": 12.3456}}))
+    assert c.config("constrained")["constraint"]["budget_joules"] == pytest.approx(12.346)
