@@ -26,7 +26,7 @@ def _layout(scene: Scene) -> ApartmentLayout:
 
 
 def test_materials_table():
-    assert MATERIALS[:3] == ("plaster", "concrete", "wood_floor") and len(MATERIALS) == 12
+    assert MATERIALS[:3] == ("plaster", "concrete", "wood_floor") and len(MATERIALS) == 14 and MATERIALS[12:] == ("curtain", "rug")
     assert set(DEFAULT_COLORS) == set(MATERIALS)
     assert all(len(c) == 3 and all(0 <= v <= 255 for v in c) for c in DEFAULT_COLORS.values())
 
@@ -117,6 +117,8 @@ def test_furniture_matches_the_room_type(scenes):
         for f in lay.furniture:
             room_type = lay.rooms[f["room"]]["type"]
             allowed = set().union(*(variants.get(k, {k}) for k, *_ in ROOM_PLANS[room_type]))
+            if any(w["room"] == f["room"] for w in lay.windows):
+                allowed.add("curtain")  # curtains hang beside windows, in any room that has one
             assert f["kind"] in allowed, (f["kind"], room_type)
         for r in lay.rooms:
             kinds = {f["kind"] for f in lay.furniture if f["room"] == r["id"]}

@@ -33,6 +33,10 @@ _TABLE: dict[str, tuple[tuple[float, ...], float, str]] = {
     "metal": ((0.05, 0.10, 0.10, 0.10, 0.07, 0.02), 0.10, "estimate: sheet steel, common secondary tables"),
     "leather": ((0.40, 0.50, 0.58, 0.61, 0.58, 0.50), 0.30, "Vorländer A: chairs_upholstered_leather"),
     "plant": ((0.05, 0.10, 0.20, 0.30, 0.40, 0.45), 0.70, "estimate: foliage, order of Horoshenkov et al. 2013"),
+    # Soft furnishings of a lived-in room (generator version 2): curtains beside every window, rugs.
+    "curtain": ((0.30, 0.45, 0.65, 0.56, 0.59, 0.71), 0.40,
+                "Vorländer A: curtains_cotton_0.5 (0.5 kg/m², draped to 3/4 area, ~130 mm from wall)"),
+    "rug": ((0.08, 0.24, 0.57, 0.69, 0.71, 0.73), 0.10, "Vorländer A: carpet_1.35_kg_m2 (on hair felt or foam rubber)"),
 }
 
 

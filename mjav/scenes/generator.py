@@ -14,21 +14,19 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-import trimesh
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
-from mjav.scenes.furniture import Box, furnish_room, tint
+from mjav.scenes.architecture import HALF, MeshBuilder, shared_wall, walls as build_walls, windows as build_windows
+from mjav.scenes.furniture import furnish_room, tint
 from mjav.scenes.materials import MATERIALS, material_index
-from mjav.scenes.scene import Scene, box_mesh
+from mjav.scenes.scene import Scene
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"  # 2: furniture library with clutter, curtains, rugs, framed doors and windows
 
 GRID = 0.05  # every layout coordinate is a multiple of this
-HALF = 0.05  # half the wall thickness (walls are 0.1 m, centred on room boundaries)
 DOOR_MARGIN = 0.35  # door edge to wall end: keeps jambs clear of corners
-MAX_FACES = 15000
-CYLINDER_SECTIONS = 16  # render time grows with triangles; 16 sections look round at room scale
+MAX_FACES = 60000  # generator v2 catalog: 11k-40k; the MJCF build decimates above 50k
 
 #: Per style: room-count range, total-area range (m²), minimum room side (m), room types by area
 #: (largest first, cycled) and the types of the smallest rooms (smallest first).
@@ -93,60 +91,9 @@ class ApartmentLayout:
         return None
 
 
-def _r4(values) -> list[float]:
-    return [round(float(v), 4) for v in values]
-
 
 def _q(x: float) -> float:
     return round(round(x / GRID) * GRID, 2)
-
-
-# ---------------------------------------------------------------------------------- mesh assembly
-class MeshBuilder:
-    """Accumulates boxes, cylinders and quads with per-face material indices and colours."""
-
-    def __init__(self) -> None:
-        self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._n = 0
-        self._cyl = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=CYLINDER_SECTIONS)
-
-    def _add(self, v: np.ndarray, f: np.ndarray, material: str, colors: np.ndarray) -> None:
-        self._chunks.append((np.asarray(v, np.float32), np.asarray(f, np.int32) + self._n,
-                             np.full(len(f), material_index(material), np.int16),
-                             np.broadcast_to(np.asarray(colors, np.uint8), (len(f), 3))))
-        self._n += len(v)
-
-    def box(self, lo, hi, material: str, color, side_colors: tuple[int, np.ndarray, np.ndarray] | None = None) -> None:
-        """A closed box; ``side_colors=(axis, neg, pos)`` paints faces by the sign of their normal on ``axis``."""
-        v, f = box_mesh(lo, hi)
-        colors = np.tile(np.asarray(color, np.uint8), (len(f), 1))
-        if side_colors is not None:
-            axis, neg, pos = side_colors
-            n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])[:, axis]
-            colors[n < -1e-9], colors[n > 1e-9] = neg, pos
-        self._add(v, f, material, colors)
-
-    def cylinder(self, cx: float, cy: float, r: float, z0: float, z1: float, material: str, color) -> None:
-        v = np.asarray(self._cyl.vertices) * (r, r, z1 - z0) + (cx, cy, (z0 + z1) / 2)
-        self._add(v, self._cyl.faces, material, color)
-
-    def quad(self, x0: float, y0: float, x1: float, y1: float, z: float, up: bool, material: str, color) -> None:
-        """A horizontal rectangle facing up (floor) or down (ceiling)."""
-        v = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])
-        f = np.array([[0, 1, 2], [0, 2, 3]]) if up else np.array([[0, 2, 1], [0, 3, 2]])
-        self._add(v, f, material, color)
-
-    def parts(self, parts: list) -> None:
-        for p in parts:
-            if isinstance(p, Box):
-                self.box(p.lo, p.hi, p.material, p.color)
-            else:
-                self.cylinder(p.cx, p.cy, p.r, p.z0, p.z1, p.material, p.color)
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Concatenated (vertices, faces, face_materials, face_colors)."""
-        v, f, m, c = (np.concatenate(parts) for parts in zip(*self._chunks))
-        return v, f, m, c
 
 
 # ---------------------------------------------------------------------------------- partition
@@ -205,17 +152,6 @@ def _bsp_plan(rng, area: float, n: int, min_side: float) -> list[Rect] | None:
     return rects
 
 
-def _shared_wall(a: Rect, b: Rect) -> tuple[str, float, float, float] | None:
-    """(normal axis, wall coordinate, overlap start, overlap end) of two touching rooms, or None."""
-    for normal, (i0, i1, j0, j1) in (("x", (0, 2, 1, 3)), ("y", (1, 3, 0, 2))):
-        for s, t in ((a, b), (b, a)):
-            if abs(s[i1] - t[i0]) < 1e-6:
-                lo, hi = max(s[j0], t[j0]), min(s[j1], t[j1])
-                if hi - lo > 1e-6:
-                    return normal, s[i1], lo, hi
-    return None
-
-
 # ---------------------------------------------------------------------------------- plan
 def _room_types(rects: list[Rect], style: str, corridor: int | None, end: int | None) -> list[str]:
     """Types by area rank: the style's big-room list from the top, its small-room list from the bottom."""
@@ -245,7 +181,7 @@ def _doors(rng, rects: list[Rect], types: list[str]) -> list[dict]:
     weight, walls = np.zeros((n, n)), {}
     for i in range(n):
         for j in range(i + 1, n):
-            wall = _shared_wall(rects[i], rects[j])
+            wall = shared_wall(rects[i], rects[j])
             if wall is None or wall[3] - wall[2] < 1.1 + 2 * DOOR_MARGIN:
                 continue
             pair = {types[i], types[j]}
@@ -302,65 +238,6 @@ def plan_layout(rng: np.random.Generator, style: str, n: int, area: float, heigh
                      f"(rooms need sides >= {min_side} m); try a larger area or fewer rooms")
 
 
-# ---------------------------------------------------------------------------------- geometry
-def _walls(rng, layout: ApartmentLayout, mb: MeshBuilder, paints: list[np.ndarray]) -> list[list[list[float]]]:
-    """Wall boxes (with door openings) on every room boundary; returns their [lo, hi] corners."""
-    rects = [tuple(r["rect"]) for r in layout.rooms]
-    outside = tint(rng, "plaster", (200, 196, 188))
-    h, x0, y0, x1, y1 = layout.ceiling_height, *layout.outer
-    door_at = {tuple(d["rooms"]): d for d in layout.doors}
-    segments = []  # (normal, coord, lo, hi, colour on the low side, colour on the high side, door)
-    for i, a in enumerate(rects):
-        for j in range(i + 1, len(rects)):
-            wall = _shared_wall(a, rects[j])
-            if wall is not None:
-                low, high = (i, j) if (a[0] if wall[0] == "x" else a[1]) < wall[1] else (j, i)
-                segments.append((*wall, paints[low], paints[high], door_at.get((i, j))))
-        for normal, coord, lo, hi, inside_high in (("x", a[0], a[1], a[3], True), ("x", a[2], a[1], a[3], False),
-                                                   ("y", a[1], a[0], a[2], True), ("y", a[3], a[0], a[2], False)):
-            if coord in ((x0, x1) if normal == "x" else (y0, y1)):
-                c = (outside, paints[i]) if inside_high else (paints[i], outside)
-                segments.append((normal, coord, lo, hi, *c, None))
-    boxes = []
-    for normal, coord, lo, hi, c_lo, c_hi, door in segments:
-        if door is None:
-            spans = [(lo - HALF, hi + HALF, 0.0)]
-        else:
-            mid, w = door["center"][1 if normal == "x" else 0], door["width"] / 2
-            spans = [(lo - HALF, mid - w, 0.0), (mid - w, mid + w, door["top"]), (mid + w, hi + HALF, 0.0)]
-        axis = 0 if normal == "x" else 1
-        for s0, s1, z0 in spans:
-            lo3, hi3 = [coord - HALF, s0, z0], [coord + HALF, s1, h]
-            if axis == 1:
-                lo3[:2], hi3[:2] = [s0, coord - HALF], [s1, coord + HALF]
-            mb.box(lo3, hi3, "plaster", c_lo, side_colors=(axis, c_lo, c_hi))
-            boxes.append([_r4(lo3), _r4(hi3)])
-    return boxes
-
-
-def _windows(rng, layout: ApartmentLayout, mb: MeshBuilder) -> None:
-    """Glass panes just inside exterior walls of living spaces (never in bathrooms or corridors)."""
-    x0, y0, x1, y1 = layout.outer
-    top = min(2.1, layout.ceiling_height - 0.2)
-    for room in layout.rooms:
-        if room["type"] in ("bathroom", "corridor"):
-            continue
-        a = room["rect"]
-        for normal, coord, lo, hi, sign in (("x", a[0], a[1], a[3], 1), ("x", a[2], a[1], a[3], -1),
-                                            ("y", a[1], a[0], a[2], 1), ("y", a[3], a[0], a[2], -1)):
-            if coord not in ((x0, x1) if normal == "x" else (y0, y1)) or hi - lo < 1.6 or rng.random() > 0.6:
-                continue
-            w = min(rng.uniform(1.0, 1.8), hi - lo - 0.6)
-            c = rng.uniform(lo + 0.3 + w / 2, hi - 0.3 - w / 2)
-            face = coord + sign * (HALF + 0.003)  # a hair off the wall face: no coplanar flicker
-            n0, n1 = sorted((face, face + sign * 0.02))
-            lo3, hi3 = [n0, c - w / 2, 0.9], [n1, c + w / 2, top]
-            if normal == "y":
-                lo3[:2], hi3[:2] = lo3[1::-1], hi3[1::-1]
-            mb.box(lo3, hi3, "glass", tint(rng, "glass"))
-            layout.windows.append({"room": room["id"], "lo": _r4(lo3), "hi": _r4(hi3)})
-
-
 def _check_options(options: dict) -> str:
     """Validate the options (ValueError naming the bad one); return the style."""
     unknown = sorted(set(options) - set(OPTIONS))
@@ -409,13 +286,14 @@ def generate_apartment(seed: int, name: str | None = None, **options: Any) -> Sc
         x0, y0, x1, y1 = room["rect"]
         mb.quad(x0, y0, x1, y1, 0.0, True, room["floor"], tint(rng, room["floor"]))
         mb.quad(x0, y0, x1, y1, height, False, room["ceiling"], tint(rng, room["ceiling"]))
-    walls = _walls(rng, layout, mb, paints)
+    walls = build_walls(rng, layout, mb, paints)
     if options.get("windows", True):
-        _windows(rng, layout, mb)
+        build_windows(rng, layout, mb)
     if options.get("furnish", True):
         for room in layout.rooms:
             doors = [d for d in layout.doors if room["id"] in d["rooms"]]
-            layout.furniture += furnish_room(rng, room, doors, mb, height)
+            windows = [w for w in layout.windows if w["room"] == room["id"]]
+            layout.furniture += furnish_room(rng, room, doors, mb, height, windows)
     v, f, m, c = mb.arrays()
     if len(f) > MAX_FACES:  # a render-time budget, not a hard limit downstream: fail loudly in tests
         raise RuntimeError(f"generate_apartment(seed={seed}): {len(f)} faces, over the {MAX_FACES} budget")

@@ -21,6 +21,8 @@ MATERIALS: tuple[str, ...] = (
     "metal",
     "leather",
     "plant",
+    "curtain",
+    "rug",
 )
 
 #: A typical RGB colour per material (uint8), the base that procedural scenes tint per object.
@@ -37,6 +39,8 @@ DEFAULT_COLORS: dict[str, tuple[int, int, int]] = {
     "metal": (165, 168, 172),
     "leather": (98, 62, 40),
     "plant": (62, 122, 58),
+    "curtain": (200, 190, 170),
+    "rug": (150, 60, 50),
 }
 
 
