@@ -152,3 +152,46 @@ def test_rotated_scan_is_aligned_to_its_walls(tmp_path):
     boxes_aligned = len(merge_rectangles(~NavGrid.build(aligned, use_cache=False).free))
     boxes_rotated = len(merge_rectangles(~NavGrid.build(unaligned, use_cache=False).free))
     assert boxes_aligned < 0.5 * boxes_rotated
+
+
+
+def _polygon_ply(path, binary: bool = False) -> tuple[int, float]:
+    """A 4 m x 3 m room as polygons; returns (triangles expected, total area).
+
+    Binary: quads only, as Replica's mesh.ply (trimesh 5.2 reads mixed-size face lists only from
+    ASCII PLY: a binary file with a quad and a triangle raises "PLY is unexpected length").
+    ASCII: quads, pentagons and a triangle mixed."""
+    verts = np.array([[0, 0, 0], [2, 0, 0], [4, 0, 0], [4, 3, 0], [2, 3, 0], [0, 3, 0],  # floor (z = 0)
+                      [0, 0, 2.5], [2, 0, 3.0], [4, 0, 2.5],  # a gabled wall along y = 0
+                      [4, 3, 2.5], [0, 3, 2.5]], float)
+    floor = [[0, 1, 4, 5], [1, 2, 3, 4]]  # two floor quads (counter-clockwise seen from above)
+    if binary:
+        faces, expect = floor + [[5, 3, 9, 10]], (6, 12.0 + 10.0)  # + the flat wall along y = 3 as a quad
+    else:  # + a gabled pentagon wall (4 x 2.5 + 0.5 * 4 * 0.5 m²), a flat pentagon wall, a triangle
+        faces, expect = floor + [[0, 6, 7, 8, 2], [5, 4, 3, 9, 10], [0, 5, 10]], (11, 12.0 + 11.0 + 10.0 + 3.75)
+    header = ["ply", "format " + ("binary_little_endian" if binary else "ascii") + " 1.0",
+              f"element vertex {len(verts)}", "property float x", "property float y", "property float z",
+              f"element face {len(faces)}", "property list uchar int vertex_indices", "end_header"]
+    if binary:
+        import struct
+
+        body = b"".join(struct.pack("<3f", *v) for v in verts)
+        body += b"".join(struct.pack("<B", len(f)) + struct.pack(f"<{len(f)}i", *f) for f in faces)
+        path.write_bytes(("\n".join(header) + "\n").encode() + body)
+    else:
+        lines = [" ".join(f"{c:g}" for c in v) for v in verts] + [" ".join(map(str, [len(f), *f])) for f in faces]
+        path.write_text("\n".join(header + lines) + "\n")
+    return expect
+
+
+@pytest.mark.parametrize("binary", [False, True])
+def test_quad_and_ngon_faces_are_split_into_triangles(tmp_path, binary):
+    path = tmp_path / "quads" / "mesh.ply"
+    path.parent.mkdir()
+    n_tri, area = _polygon_ply(path, binary)
+    scene = import_scan(path, align_walls=False)
+    assert scene.faces.shape == (n_tri, 3)  # a quad gives 2 triangles, a pentagon 3
+    assert scene.mesh.area == pytest.approx(area, rel=1e-6)  # the split covers each polygon exactly once
+    assert scene.floor_height == pytest.approx(0.0)
+    floor = scene.mesh.face_normals[:, 2] > 0.99
+    assert floor.sum() == 4 and scene.mesh.area_faces[floor].sum() == pytest.approx(12.0)

@@ -1,11 +1,12 @@
 """Furnishing a room: what each room type holds, and placing it without blocking doors or paths.
 
-Curtains go first, at the sides of the room's windows; a rug lies under the middle of living
-rooms, bedrooms and offices (1 cm thick: below the robot's step height, so never an obstacle);
-then the room type's plan, biggest items first, against walls or near the centre.
+A rug lies under the middle of living rooms, bedrooms and offices (1 cm thick: below the robot's
+step height, so never an obstacle); then the items the room type must have, biggest first, against
+walls or near the centre; then curtains at the sides of the room's windows; then optional items.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable
 
@@ -13,10 +14,20 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt, label
 
 from mjav.scenes.furniture import beds, decor, kitchen, seating, storage, tables
-from mjav.scenes.furniture.primitives import Item, footprint, picture, place_parts, rot, tint
+from mjav.scenes.furniture.primitives import Item, footprint, parts_top, picture, place_parts, rot, tint
+
+def _measured(build: Callable[..., Item]) -> Callable[..., Item]:
+    """``build`` with the item's height raised to the top of its parts (clutter stands on the top)."""
+    @functools.wraps(build)
+    def wrapped(rng, *args) -> Item:
+        item = build(rng, *args)
+        return item._replace(h=max(item.h, parts_top(item.parts)))
+
+    return wrapped
+
 
 BUILDERS: dict[str, Callable[..., Item]] = {
-    f.__name__: f for f in (seating.sofa, seating.armchair, tables.coffee_table, tables.dining_set, tables.meeting_set,
+    f.__name__: _measured(f) for f in (seating.sofa, seating.armchair, tables.coffee_table, tables.dining_set, tables.meeting_set,
                             storage.tv_stand, storage.shelf, storage.console, storage.wardrobe, storage.cabinet,
                             storage.coat_rack, beds.bed, beds.nightstand, tables.desk_unit, kitchen.counter,
                             kitchen.fridge, kitchen.toilet, kitchen.sink, kitchen.bath, kitchen.towel_rail,
@@ -34,7 +45,7 @@ ROOM_PLANS: dict[str, list[tuple[str, str, int, int]]] = {
                 ("desk_unit", "wall", 0, 1), ("floor_lamp", "wall", 0, 1), ("plant", "wall", 0, 1),
                 ("picture", "wall", 1, 2)],
     "bathroom": [("bath", "wall", 1, 1), ("toilet", "wall", 1, 1), ("sink", "wall", 1, 1),
-                 ("towel_rail", "wall", 0, 1), ("plant", "wall", 0, 1)],
+                 ("towel_rail", "wall", 1, 1), ("plant", "wall", 0, 1)],
     "corridor": [("console", "wall", 0, 1), ("coat_rack", "wall", 0, 1), ("plant", "wall", 0, 2),
                  ("picture", "wall", 1, 2)],
     "office": [("desk_unit", "wall", 3, 8), ("meeting_set", "centre", 0, 1), ("desk_unit", "centre", 0, 3),
@@ -42,13 +53,14 @@ ROOM_PLANS: dict[str, list[tuple[str, str, int, int]]] = {
     "meeting_room": [("meeting_set", "centre", 1, 1), ("tv_stand", "wall", 0, 1), ("cabinet", "wall", 0, 1),
                      ("shelf", "wall", 0, 1), ("plant", "wall", 0, 2), ("picture", "wall", 0, 2)],
 }
-RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.4, "meeting_room": 0.5, "corridor": 0.5}
+RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.4, "meeting_room": 0.5, "corridor": 0.5, "bathroom": 1.0}
 
 RES = 0.05  # navigability grid cell (m)
 PATH_HALF = 0.4  # furniture must leave a 0.8 m wide free path joining the doors
 DOOR_KEEP = 0.9  # furniture-free depth in front of each door (the brief asks >= 0.6 m)
 GAP = 0.03  # between a wall face and an item's back (clears window panes and frames)
 CURTAIN_W = 0.35  # one gathered curtain panel beside each side of a window
+SHORT_CURTAIN_Z = 1.0  # lower hem of a curtain hung above a low item under the window
 
 
 def _navigable(occ: np.ndarray, door_cells: list[tuple[int, int]]) -> bool:
@@ -120,7 +132,9 @@ def _curtains(rng, state: _Room, windows: list[dict], mb: Any, ceiling: float) -
         top = min(ceiling - 0.1, hi[2] + 0.15)
         along_x = (hi[0] - lo[0]) > (hi[1] - lo[1])  # the pane spans x: a wall facing +-y
         a0, a1 = (lo[0], hi[0]) if along_x else (lo[1], hi[1])
+        lo_u, hi_u = (ix0, ix1) if along_x else (iy0, iy1)
         for u in (a0 - CURTAIN_W / 2 + 0.05, a1 + CURTAIN_W / 2 - 0.05):
+            u = float(np.clip(u, lo_u + CURTAIN_W / 2 + 0.01, hi_u - CURTAIN_W / 2 - 0.01))  # near a corner: over the pane
             item = decor.curtain(rng, CURTAIN_W, top, color)
             if along_x:
                 south = abs(lo[1] - iy0) < 0.1
@@ -128,45 +142,74 @@ def _curtains(rng, state: _Room, windows: list[dict], mb: Any, ceiling: float) -
             else:
                 west = abs(lo[0] - ix0) < 0.1
                 k, tx, ty = (3, ix0 + GAP, u) if west else (1, ix1 - GAP, u)
-            state.try_place(item, k, tx, ty, mb)
+            if not state.try_place(item, k, tx, ty, mb):
+                _short_curtain(rng, state, k, tx, ty, top, color, mb)
+
+
+def _short_curtain(rng, state: _Room, k: int, tx: float, ty: float, top: float, color, mb: Any) -> None:
+    """A curtain ending at SHORT_CURTAIN_Z, hung where a low item (a sofa, a counter) stands under the
+    window; skipped when a taller item is there or a door's clear zone would be entered."""
+    rect = footprint(CURTAIN_W, 0.1, k, tx, ty)
+    ix0, iy0, ix1, iy1 = state.inner
+    if (rect[0] < ix0 - 1e-6 or rect[1] < iy0 - 1e-6 or rect[2] > ix1 + 1e-6 or rect[3] > iy1 + 1e-6
+            or any(_overlaps(rect, z) for z in state.keep)):
+        return
+    below = [r for p, r in zip(state.placed, state.records) if _overlaps(rect, p, 0.02)]
+    if not below or any(r["height"] > SHORT_CURTAIN_Z - 0.05 for r in below):
+        return
+    item = decor.curtain(rng, CURTAIN_W, top - SHORT_CURTAIN_Z, color)
+    mb.parts(place_parts(item.parts, k, tx, ty, SHORT_CURTAIN_Z))
 
 
 def furnish_room(rng: np.random.Generator, room: dict, doors: list[dict], mb: Any, ceiling: float,
                  windows: list[dict] | None = None, tries: int = 30) -> list[dict]:
-    """Place curtains, a rug and the room type's furniture without overlaps, door blockage or cutting
+    """Place a rug, the room type's furniture and curtains without overlaps, door blockage or cutting
     the free floor. Adds the parts to ``mb`` (a MeshBuilder) and returns furniture records
     ``{kind, room, rect, height}`` (the rug, flat on the floor, is not one)."""
     state = _Room(room, doors)
     ix0, iy0, ix1, iy1 = state.inner
-    _curtains(rng, state, windows or [], mb, ceiling)
     if rng.random() < RUG_ROOMS.get(room["type"], 0.0):
         mx, my = min(0.8, 0.2 * (ix1 - ix0)), min(0.8, 0.2 * (iy1 - iy0))
         cx, cy = (ix0 + ix1) / 2, (iy0 + iy1) / 2
         hw, hh = min(1.5, (ix1 - ix0) / 2 - mx), min(1.1, (iy1 - iy0) / 2 - my)
         mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
-    sides = {"S": (0, ix1 - ix0), "N": (2, ix1 - ix0), "W": (3, iy1 - iy0), "E": (1, iy1 - iy0)}
-    for kind, mode, lo, hi in ROOM_PLANS[room["type"]]:
-        for copy in range(int(rng.integers(lo, hi + 1))):
-            for attempt in range(tries * (3 if copy < lo else 1)):  # try harder for the items a room must have
-                if attempt % 10 == 0:  # a fresh draw every few tries: a smaller variant may fit
-                    args = (max(ix1 - ix0, iy1 - iy0) - 1.0,) if kind == "counter" else ()  # counters fit the room
-                    item = BUILDERS[kind](rng, *args)
-                if item.h > ceiling - 0.1:
-                    continue
-                if mode == "wall":
-                    side = "SNWE"[int(rng.integers(4))]
-                    k, length = sides[side]
-                    if item.w > length - 0.02:
-                        continue
-                    u = rng.uniform(item.w / 2 + 0.01, length - item.w / 2 - 0.01)
-                    tx, ty = {"S": (ix0 + u, iy0 + GAP), "N": (ix1 - u, iy1 - GAP),
-                              "W": (ix0 + GAP, iy1 - u), "E": (ix1 - GAP, iy0 + u)}[side]
-                else:
-                    k = int(rng.integers(2))
-                    cx = (ix0 + ix1) / 2 + rng.normal(0.0, 0.15) * (ix1 - ix0)
-                    cy = (iy0 + iy1) / 2 + rng.normal(0.0, 0.15) * (iy1 - iy0)
-                    ox, oy = rot(k, 0.0, item.d / 2)
-                    tx, ty = cx - ox, cy - oy
-                if state.try_place(item, k, tx, ty, mb):
-                    break
+    plan = ROOM_PLANS[room["type"]]
+    extra = [int(rng.integers(lo, hi + 1)) - lo for _, _, lo, hi in plan]
+    # the items a room must have first (a bedroom's bed before its curtains), then curtains, then the rest
+    for (kind, mode, lo, _), n in zip(plan, [lo for _, _, lo, _ in plan]):
+        for _ in range(n):
+            _place(rng, state, kind, mode, mb, ceiling, tries * 3)
+    _curtains(rng, state, windows or [], mb, ceiling)
+    for (kind, mode, _, _), n in zip(plan, extra):
+        for _ in range(n):
+            _place(rng, state, kind, mode, mb, ceiling, tries)
     return state.records
+
+
+def _place(rng, state: _Room, kind: str, mode: str, mb: Any, ceiling: float, tries: int) -> bool:
+    """Up to ``tries`` random placements of a ``kind`` against a wall or near the centre."""
+    ix0, iy0, ix1, iy1 = state.inner
+    sides = {"S": (0, ix1 - ix0), "N": (2, ix1 - ix0), "W": (3, iy1 - iy0), "E": (1, iy1 - iy0)}
+    for attempt in range(tries):
+        if attempt % 10 == 0:  # a fresh draw every few tries: a smaller variant may fit
+            args = (max(ix1 - ix0, iy1 - iy0) - 1.0,) if kind == "counter" else ()  # counters fit the room
+            item = BUILDERS[kind](rng, *args)
+        if item.h > ceiling - 0.1:
+            continue
+        if mode == "wall":
+            side = "SNWE"[int(rng.integers(4))]
+            k, length = sides[side]
+            if item.w > length - 0.02:
+                continue
+            u = rng.uniform(item.w / 2 + 0.01, length - item.w / 2 - 0.01)
+            tx, ty = {"S": (ix0 + u, iy0 + GAP), "N": (ix1 - u, iy1 - GAP),
+                      "W": (ix0 + GAP, iy1 - u), "E": (ix1 - GAP, iy0 + u)}[side]
+        else:
+            k = int(rng.integers(2))
+            cx = (ix0 + ix1) / 2 + rng.normal(0.0, 0.15) * (ix1 - ix0)
+            cy = (iy0 + iy1) / 2 + rng.normal(0.0, 0.15) * (iy1 - iy0)
+            ox, oy = rot(k, 0.0, item.d / 2)
+            tx, ty = cx - ox, cy - oy
+        if state.try_place(item, k, tx, ty, mb):
+            return True
+    return False

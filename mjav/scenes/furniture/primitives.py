@@ -119,6 +119,14 @@ def footprint(w: float, d: float, k: int, tx: float, ty: float) -> tuple[float, 
     return (min(ax, bx) + tx, min(ay, by) + ty, max(ax, bx) + tx, max(ay, by) + ty)
 
 
+def parts_top(parts: list) -> float:
+    """The highest z any part reaches."""
+    top = 0.0
+    for p in parts:
+        top = max(top, p.hi[2] if isinstance(p, Box) else p.z1 if isinstance(p, Cyl) else float(np.max(p.vertices[:, 2])))
+    return top
+
+
 # ---------------------------------------------------------------------------------- shapes
 @lru_cache(maxsize=8)
 def _unit_sphere(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:

@@ -36,7 +36,7 @@ def dining_set(rng, meeting: bool = False) -> Item:
     w = rng.uniform(2.0, 3.0) if meeting else rng.uniform(1.2, 1.8)
     d = rng.uniform(0.95, 1.2) if meeting else rng.uniform(0.8, 0.95)
     c = tint(rng, "wood")
-    pull = 0.42  # chair depth beyond the table edge
+    pull = 0.55 if meeting else 0.42  # chair depth beyond the table edge (swivel chairs' bases are wider)
     leg_mat, leg_col = ("metal", tint(rng, "metal")) if meeting else ("wood", c)
     parts = legged_table(w, d, 0.75, pull, "wood", c, leg_mat, leg_col, round_legs=meeting)
     n = max(1, int(w // 0.65))
@@ -46,8 +46,8 @@ def dining_set(rng, meeting: bool = False) -> Item:
         x = -w / 2 + (i + 0.5) * w / n
         south = office_chair(rng) if meeting else chair(rng, "wood", chair_col, padded)
         north = office_chair(rng) if meeting else chair(rng, "wood", chair_col, padded)
-        parts += place_parts(south, 0, x, -0.08 if meeting else 0.0)  # facing the table
-        parts += place_parts(north, 2, x, d + 2 * pull + (0.08 if meeting else 0.0))
+        parts += place_parts(south, 0, x, 0.01 if meeting else 0.0)  # facing the table
+        parts += place_parts(north, 2, x, d + 2 * pull - (0.01 if meeting else 0.0))
     if meeting:
         for i in range(n):
             x = -w / 2 + (i + 0.5) * w / n
