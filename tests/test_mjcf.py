@@ -51,3 +51,15 @@ def test_visual_mesh_is_decimated_to_budget():
     assert (c2 == [200, 30, 30]).all(axis=1).any()  # colours follow the faces
     model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=20_000))
     assert model.mesh_facenum.sum() <= 20_000
+
+
+def test_decimated_furnished_apartment_compiles():
+    # decimation can leave a rare colour a single triangle; MuJoCo rejects meshes of < 4 vertices
+    # ("at least 4 vertices required" before such groups were merged into one extra geom)
+    from mjav.scenes.generator import generate_apartment
+
+    scene = generate_apartment(1001, n_rooms=7)
+    assert len(scene.faces) > 12_000
+    model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=6_000))
+    assert 4_000 < model.mesh_facenum.sum() <= 6_000
+    assert BuildConfig().max_visual_triangles == 12_000

@@ -25,7 +25,9 @@ class BuildConfig:
 
     robot: RobotConfig = field(default_factory=RobotConfig)
     timestep: float = 0.02
-    max_visual_triangles: int = 50_000
+    # rendered triangles cost the depth frame (llvmpipe, 128²: ~0.25 ms per 1k on a loaded host);
+    # 12k keeps the generator-v2 catalog (median 15.9k in the scene mesh) within 2x of v1's frame
+    max_visual_triangles: int = 12_000
     znear: float = 0.05
     zfar: float = 20.0
     servo_kp: float = 20.0
@@ -78,12 +80,18 @@ def _add_visual_mesh(spec: mujoco.MjSpec, scene: Scene, cfg: BuildConfig) -> Non
     # one mesh geom per quantised colour: MuJoCo meshes carry a single rgba
     q = (c.astype(np.int32) * cfg.color_levels // 256).clip(0, cfg.color_levels - 1)
     keys = (q[:, 0] * cfg.color_levels + q[:, 1]) * cfg.color_levels + q[:, 2]
+    # MuJoCo rejects a mesh of fewer than 4 vertices: after decimation a colour may keep a single
+    # triangle; such groups are drawn together in one extra geom (key -1) in their mean colour
+    small = [k for k in np.unique(keys) if len(np.unique(f[keys == k])) < 4]
+    keys = np.where(np.isin(keys, small), -1, keys)
     for k in np.unique(keys):
         sel = keys == k
         faces = f[sel]
         used, inverse = np.unique(faces, return_inverse=True)
+        if len(used) < 4:
+            continue  # only stray triangles of rare colours: nothing a 128² frame would show
         rgba = np.append(c[sel].mean(0) / 255.0, 1.0)
-        name = f"scene_visual_{int(k)}"
+        name = f"scene_visual_{int(k)}" if k >= 0 else "scene_visual_misc"
         spec.add_mesh(name=name, uservert=v[used].astype(np.float64).ravel().tolist(),
                       userface=inverse.reshape(-1, 3).astype(np.int32).ravel().tolist(),
                       inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)

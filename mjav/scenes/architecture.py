@@ -90,9 +90,17 @@ class MeshBuilder:
             else:
                 raise TypeError(f"MeshBuilder.parts: unknown part type {type(p).__name__}")
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Concatenated (vertices, faces, face_materials, face_colors)."""
+    def arrays(self, floor: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Concatenated (vertices, faces, face_materials, face_colors).
+
+        With ``floor``, faces lying on the floor plane and facing down (the undersides of things
+        standing on it) are dropped: nothing can see them, and every triangle costs render time."""
         v, f, m, c = (np.concatenate(parts) for parts in zip(*self._chunks))
+        if floor is not None:
+            tri = v[f].astype(np.float64)
+            nz = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2]
+            hidden = (np.abs(tri[:, :, 2] - floor).max(1) < 1e-4) & (nz < 0)
+            f, m, c = f[~hidden], m[~hidden], c[~hidden]
         return v, f, m, c
 
 

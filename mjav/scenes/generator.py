@@ -26,7 +26,7 @@ GENERATOR_VERSION = "2"  # 2: furniture library with clutter, curtains, rugs, fr
 
 GRID = 0.05  # every layout coordinate is a multiple of this
 DOOR_MARGIN = 0.35  # door edge to wall end: keeps jambs clear of corners
-MAX_FACES = 60000  # generator v2 catalog: 11k-40k; the MJCF build decimates above 50k
+MAX_FACES = 60000  # generator v2 catalog: 7.8k-24k; the MJCF build decimates its rendered copy
 
 #: Per style: room-count range, total-area range (m²), minimum room side (m), room types by area
 #: (largest first, cycled) and the types of the smallest rooms (smallest first).
@@ -294,7 +294,7 @@ def generate_apartment(seed: int, name: str | None = None, **options: Any) -> Sc
             doors = [d for d in layout.doors if room["id"] in d["rooms"]]
             windows = [w for w in layout.windows if w["room"] == room["id"]]
             layout.furniture += furnish_room(rng, room, doors, mb, height, windows)
-    v, f, m, c = mb.arrays()
+    v, f, m, c = mb.arrays(floor=0.0)
     if len(f) > MAX_FACES:  # a render-time budget, not a hard limit downstream: fail loudly in tests
         raise RuntimeError(f"generate_apartment(seed={seed}): {len(f)} faces, over the {MAX_FACES} budget")
     plain_options = json.loads(json.dumps(options, default=lambda v: v.item()))  # numpy scalars -> numbers

@@ -135,7 +135,10 @@ def dominant_wall_angle(vertices: np.ndarray, faces: np.ndarray) -> float:
         return 0.0
     azimuth = np.arctan2(cross[wall, 1], cross[wall, 0])
     z = np.sum(area[wall] * np.exp(4j * azimuth))
-    return float(np.angle(z) / 4.0)
+    yaw = float(np.angle(z) / 4.0)
+    # below 1e-4 rad (0.006°) it is noise from slanted furniture faces (curtain folds, leaves): an
+    # axis-aligned mesh stays as it is (a generator-v2 apartment gave 1.7e-6 rad, 14 µm at 8 m)
+    return 0.0 if abs(yaw) < 1e-4 else yaw
 
 
 def import_scan(path: str | Path, up_axis: str = "z", scale: float = 1.0, name: str | None = None,

@@ -137,7 +137,8 @@ def _unit_sphere(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
 def rounded_box(lo, hi, radius: float, material: str, color, res: int = 8) -> Mesh:
     """A box with rounded edges (a cushion, mattress or arm): the Minkowski sum of a box and a sphere.
 
-    ``res`` x ``res`` sphere samples; 8 gives 192 triangles, enough for a soft silhouette in depth."""
+    ``res`` x ``res`` sphere samples; 8 gives 192 triangles (the scene mesh keeps them; the MJCF
+    build decimates the rendered copy to its triangle budget)."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     r = min(radius, *(0.5 * (hi - lo) - 1e-4))
     v, f = _unit_sphere(res, res)
@@ -152,9 +153,11 @@ def ellipsoid(center, radii, material: str, color, res: int = 6) -> Mesh:
 
 
 def leaf(base, angle: float, tilt: float, length: float, width: float, material: str, color) -> Mesh:
-    """A thin leaf: a flattened ellipsoid from ``base`` pointing at azimuth ``angle``, raised by ``tilt``."""
-    v, f = _unit_sphere(6, 4)
-    v = v * (length / 2, width / 2, 0.006) + (length / 2, 0.0, 0.0)
+    """A thin leaf from ``base`` pointing at azimuth ``angle``, raised by ``tilt``: a flat octahedron
+    (8 triangles; at 128 x 128 a leaf covers a few pixels, so a rounder shape would only cost time)."""
+    v = np.array([[0.0, 0.0, 0.0], [length, 0.0, 0.0], [0.45 * length, width / 2, 0.0],
+                  [0.45 * length, -width / 2, 0.0], [0.45 * length, 0.0, 0.006], [0.45 * length, 0.0, -0.006]])
+    f = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [0, 5, 2], [2, 5, 1], [1, 5, 3], [3, 5, 0]])
     ct, st, ca, sa = np.cos(tilt), np.sin(tilt), np.cos(angle), np.sin(angle)
     x, z = v[:, 0] * ct - v[:, 2] * st, v[:, 0] * st + v[:, 2] * ct
     out = np.stack([x * ca - v[:, 1] * sa, x * sa + v[:, 1] * ca, z], 1) + np.asarray(base, float)
