@@ -35,18 +35,57 @@ class BuildConfig:
     color_levels: int = 8  # per channel, when grouping the visual mesh into per-colour geoms
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int):
-    """Reduce a mesh to at most ``budget`` triangles, keeping per-face colours (nearest old face)."""
+def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int, min_faces: int = 24):
+    """Reduce a mesh to at most ``budget`` triangles, keeping per-face colours (nearest old face).
+
+    Connected parts are simplified one by one, heavy parts (more than ``min_faces`` triangles: a
+    cushion, a lamp shade) by a common ratio, light ones (boxes, floor and ceiling quads) kept as
+    they are: a quadric collapse of a flat open quad shrinks its border at zero error, so a global
+    decimation of a furnished apartment first removed its floors and ceilings. A scan (one big
+    part, or too little left for the heavy parts) is simplified as a whole.
+    """
     if len(faces) <= budget:
         return vertices, faces, colors
     import fast_simplification
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    target = 1.0 - budget / len(faces)
-    v2, f2 = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32), target_reduction=target)
+    n = len(vertices)
+    adj = coo_matrix((np.ones(2 * len(faces)), (np.r_[faces[:, 0], faces[:, 1]], np.r_[faces[:, 1], faces[:, 2]])),
+                     shape=(n, n))
+    _, vlab = connected_components(adj, directed=False)
+    flab = vlab[faces[:, 0]]
+    sizes = np.bincount(flab)
+    heavy = sizes[flab] > min_faces
+    light_n, heavy_n = int((~heavy).sum()), int(heavy.sum())
+    ratio = (budget - light_n) / max(heavy_n, 1)
+    v_out = None
+    if heavy_n and ratio * heavy_n >= min_faces * len(np.unique(flab[heavy])) and len(np.unique(flab)) > 1:
+        for _ in range(4):  # small parts round their targets up: shrink the ratio until the budget holds
+            parts_v, parts_f, offset = [vertices], [faces[~heavy]], n
+            for comp in np.unique(flab[heavy]):
+                f = faces[flab == comp]
+                used, inv = np.unique(f, return_inverse=True)
+                v2, f2 = fast_simplification.simplify(vertices[used].astype(np.float32),
+                                                      inv.reshape(-1, 3).astype(np.int32), target_reduction=1.0 - ratio)
+                parts_v.append(np.asarray(v2, vertices.dtype))
+                parts_f.append(np.asarray(f2) + offset)
+                offset += len(v2)
+            got = sum(len(f) for f in parts_f)
+            if got <= budget:
+                v_out, f_out = np.concatenate(parts_v), np.concatenate(parts_f).astype(np.int64)
+                break
+            ratio *= (budget - light_n) / (got - light_n) * 0.98
+    if v_out is None:  # one scan-sized part: the whole mesh at once
+        target = 1.0 - budget / len(faces)
+        v_out, f_out = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32),
+                                                    target_reduction=target)
+    used, inv = np.unique(f_out, return_inverse=True)  # drop the vertices no face uses any more
+    v_out, f_out = np.asarray(v_out)[used], inv.reshape(-1, 3)
     old_centroids = vertices[faces].mean(1)
-    _, nearest = cKDTree(old_centroids).query(v2[f2].mean(1))
-    return v2, f2, colors[nearest]
+    _, nearest = cKDTree(old_centroids).query(v_out[f_out].mean(1))
+    return v_out, f_out, colors[nearest]
 
 
 def build_spec(scene: Scene, navgrid: NavGrid, cfg: BuildConfig | None = None) -> mujoco.MjSpec:
