@@ -1,5 +1,6 @@
 import mujoco
 import numpy as np
+import pytest
 import trimesh
 
 from mjav.mjcf.build import BuildConfig, build_model, decimate
@@ -61,5 +62,16 @@ def test_decimated_furnished_apartment_compiles():
     scene = generate_apartment(1001, n_rooms=7)
     assert len(scene.faces) > 12_000
     model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=6_000))
-    assert 4_000 < model.mesh_facenum.sum() <= 6_000
+    assert model.mesh_facenum.sum() < 0.6 * len(scene.faces)  # boxes and quads (~10k here) are kept whole
     assert BuildConfig().max_visual_triangles == 12_000
+    # the floors and ceilings survive (a global quadric decimation collapsed their flat quads first)
+    v, f, _ = decimate(scene.vertices, scene.faces, scene.face_colors, 6_000)
+
+    def flat_area(vv, ff, z, up):
+        tri = vv[ff].astype(np.float64)
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        on = (np.abs(tri[:, :, 2] - z).max(1) < 1e-4) & ((n[:, 2] > 0) == up)
+        return 0.5 * np.linalg.norm(n[on], axis=1).sum()
+
+    for z, up in ((0.0, True), (scene.ceiling_height, False)):
+        assert flat_area(v, f, z, up) == pytest.approx(flat_area(scene.vertices, scene.faces, z, up), rel=0.01)

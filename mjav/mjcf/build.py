@@ -36,13 +36,14 @@ class BuildConfig:
 
 
 def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int, min_faces: int = 24):
-    """Reduce a mesh to at most ``budget`` triangles, keeping per-face colours (nearest old face).
+    """Reduce a mesh towards ``budget`` triangles, keeping per-face colours (nearest old face).
 
-    Connected parts are simplified one by one, heavy parts (more than ``min_faces`` triangles: a
-    cushion, a lamp shade) by a common ratio, light ones (boxes, floor and ceiling quads) kept as
-    they are: a quadric collapse of a flat open quad shrinks its border at zero error, so a global
-    decimation of a furnished apartment first removed its floors and ceilings. A scan (one big
-    part, or too little left for the heavy parts) is simplified as a whole.
+    Connected parts are simplified one by one: heavy parts (more than ``min_faces`` triangles: a
+    cushion, a lamp shade) by a common ratio, never below ``min_faces``; light ones (boxes, floor
+    and ceiling quads) are kept as they are, since a quadric collapse of a flat open quad shrinks
+    its border at zero error (a global decimation of a furnished apartment removed its floors and
+    ceilings first). So the result exceeds ``budget`` when the light parts alone do. A scan (one
+    part holding most faces) is simplified as a whole.
     """
     if len(faces) <= budget:
         return vertices, faces, colors
@@ -57,30 +58,30 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget
     _, vlab = connected_components(adj, directed=False)
     flab = vlab[faces[:, 0]]
     sizes = np.bincount(flab)
-    heavy = sizes[flab] > min_faces
-    light_n, heavy_n = int((~heavy).sum()), int(heavy.sum())
-    ratio = (budget - light_n) / max(heavy_n, 1)
-    v_out = None
-    if heavy_n and ratio * heavy_n >= min_faces * len(np.unique(flab[heavy])) and len(np.unique(flab)) > 1:
+    if sizes.max() > 0.5 * len(faces):  # a scan: one surface
+        v_out, f_out = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32),
+                                                    target_reduction=1.0 - budget / len(faces))
+    else:
+        heavy = sizes[flab] > min_faces
+        light_n, heavy_n = int((~heavy).sum()), int(heavy.sum())
+        ratio = max(budget - light_n, 0) / max(heavy_n, 1)
+        comps = np.unique(flab[heavy])
         for _ in range(4):  # small parts round their targets up: shrink the ratio until the budget holds
             parts_v, parts_f, offset = [vertices], [faces[~heavy]], n
-            for comp in np.unique(flab[heavy]):
+            for comp in comps:
                 f = faces[flab == comp]
                 used, inv = np.unique(f, return_inverse=True)
+                keep = max(ratio, min_faces / len(f))
                 v2, f2 = fast_simplification.simplify(vertices[used].astype(np.float32),
-                                                      inv.reshape(-1, 3).astype(np.int32), target_reduction=1.0 - ratio)
+                                                      inv.reshape(-1, 3).astype(np.int32), target_reduction=1.0 - keep)
                 parts_v.append(np.asarray(v2, vertices.dtype))
                 parts_f.append(np.asarray(f2) + offset)
                 offset += len(v2)
             got = sum(len(f) for f in parts_f)
-            if got <= budget:
-                v_out, f_out = np.concatenate(parts_v), np.concatenate(parts_f).astype(np.int64)
+            if got <= budget or ratio * heavy_n <= min_faces * len(comps):
                 break
             ratio *= (budget - light_n) / (got - light_n) * 0.98
-    if v_out is None:  # one scan-sized part: the whole mesh at once
-        target = 1.0 - budget / len(faces)
-        v_out, f_out = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32),
-                                                    target_reduction=target)
+        v_out, f_out = np.concatenate(parts_v), np.concatenate(parts_f).astype(np.int64)
     used, inv = np.unique(f_out, return_inverse=True)  # drop the vertices no face uses any more
     v_out, f_out = np.asarray(v_out)[used], inv.reshape(-1, 3)
     old_centroids = vertices[faces].mean(1)
