@@ -53,7 +53,7 @@ ROOM_PLANS: dict[str, list[tuple[str, str, int, int]]] = {
     "meeting_room": [("meeting_set", "centre", 1, 1), ("tv_stand", "wall", 0, 1), ("cabinet", "wall", 0, 1),
                      ("shelf", "wall", 0, 1), ("plant", "wall", 0, 2), ("picture", "wall", 0, 2)],
 }
-RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.4, "meeting_room": 0.5, "corridor": 0.5, "bathroom": 1.0}
+RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.7, "meeting_room": 1.0, "corridor": 1.0, "bathroom": 1.0}
 
 RES = 0.05  # navigability grid cell (m)
 PATH_HALF = 0.4  # furniture must leave a 0.8 m wide free path joining the doors
