@@ -133,3 +133,26 @@ def test_robot_stops_at_a_table_leg_and_never_goes_under_the_table():
     xs, blocked, res = _drive(model, 1.2, ly, 0.0)  # aimed at the leg, past the chairs' side
     assert blocked and res.collided
     assert xs.max() < leg.lo[0] - 0.18 + 0.03  # never into the leg, never under the table
+
+
+def test_no_wall_cabinets_in_front_of_a_window():
+    from mjav.scenes.furniture import furnish_room
+
+    room = {"id": 0, "type": "kitchen", "rect": [0.0, 0.0, 3.6, 2.6]}
+    # a window in the middle of every wall (panes just off the inner wall faces, as the generator's)
+    windows = [{"room": 0, "lo": [1.2, 0.053, 0.9], "hi": [2.4, 0.073, 2.1]},
+               {"room": 0, "lo": [1.2, 2.527, 0.9], "hi": [2.4, 2.547, 2.1]},
+               {"room": 0, "lo": [0.053, 0.8, 0.9], "hi": [0.073, 1.8, 2.1]},
+               {"room": 0, "lo": [3.527, 0.8, 0.9], "hi": [3.547, 1.8, 2.1]}]
+    door = {"rooms": [0, 1], "center": [3.6, 0.6], "normal": "x", "width": 0.9, "top": 2.0}
+    seen = 0
+    for seed in range(6):
+        mb = MeshBuilder()
+        records = furnish_room(np.random.default_rng(seed), room, [door], mb, 2.5, windows)
+        v, f, _, _ = mb.arrays()
+        for r in (r for r in records if r["kind"] == "counter"):
+            seen += 1
+            x0, y0, x1, y1 = r["rect"]
+            inside = (v[:, 0] > x0 + 0.03) & (v[:, 0] < x1 - 0.03) & (v[:, 1] > y0 + 0.03) & (v[:, 1] < y1 - 0.03)
+            assert v[inside, 2].max() < 1.46 and r["height"] < 1.46  # worktop, tap, kettle: no wall cabinets
+    assert seen >= 3

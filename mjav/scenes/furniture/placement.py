@@ -61,6 +61,7 @@ DOOR_KEEP = 0.9  # furniture-free depth in front of each door (the brief asks >=
 GAP = 0.03  # between a wall face and an item's back (clears window panes and frames)
 CURTAIN_W = 0.35  # one gathered curtain panel beside each side of a window
 SHORT_CURTAIN_Z = 1.0  # lower hem of a curtain hung above a low item under the window
+UPPER_CABINET_Z = 1.44  # parts of a counter from here up (wall cabinets, hood) are left out under a window
 
 
 def _navigable(occ: np.ndarray, door_cells: list[tuple[int, int]]) -> bool:
@@ -88,6 +89,7 @@ class _Room:
         ix0, iy0, ix1, iy1 = self.inner
         self.occ = np.zeros((round((iy1 - iy0) / RES), round((ix1 - ix0) / RES)), bool)
         self.keep, self.door_cells, self.placed, self.records = [], [], [], []
+        self.windows: list[dict] = []
         ny, nx = self.occ.shape
         for d in doors:
             (cx, cy), w = d["center"], d["width"] / 2 + 0.1
@@ -167,6 +169,7 @@ def furnish_room(rng: np.random.Generator, room: dict, doors: list[dict], mb: An
     the free floor. Adds the parts to ``mb`` (a MeshBuilder) and returns furniture records
     ``{kind, room, rect, height}`` (the rug, flat on the floor, is not one)."""
     state = _Room(room, doors)
+    state.windows = list(windows or [])
     ix0, iy0, ix1, iy1 = state.inner
     if rng.random() < RUG_ROOMS.get(room["type"], 0.0):
         mx, my = min(0.8, 0.2 * (ix1 - ix0)), min(0.8, 0.2 * (iy1 - iy0))
@@ -210,6 +213,25 @@ def _place(rng, state: _Room, kind: str, mode: str, mb: Any, ceiling: float, tri
             cy = (iy0 + iy1) / 2 + rng.normal(0.0, 0.15) * (iy1 - iy0)
             ox, oy = rot(k, 0.0, item.d / 2)
             tx, ty = cx - ox, cy - oy
-        if state.try_place(item, k, tx, ty, mb):
+        placed = item
+        if kind == "counter" and _covers_window(state, footprint(item.w, item.d, k, tx, ty)):
+            # no wall cabinets or hood in front of a window: the run keeps its worktop and splashback
+            low = [p for p in item.parts if _bottom(p) < UPPER_CABINET_Z]
+            placed = item._replace(parts=low, h=parts_top(low))
+        if state.try_place(placed, k, tx, ty, mb):
+            return True
+    return False
+
+
+def _bottom(part) -> float:
+    return part.lo[2] if hasattr(part, "lo") else part.z0 if hasattr(part, "z0") else float(part.vertices[:, 2].min())
+
+
+def _covers_window(state: _Room, rect) -> bool:
+    """Whether a wall item's footprint touches the wall strip in front of one of the room's windows."""
+    for w in state.windows:
+        lo, hi = w["lo"], w["hi"]
+        win = (lo[0] - 0.1, lo[1] - 0.1, hi[0] + 0.1, hi[1] + 0.1)  # the pane grown to reach the item's back
+        if _overlaps(rect, win):
             return True
     return False
