@@ -1,5 +1,6 @@
 import mujoco
 import numpy as np
+import pytest
 import trimesh
 
 from mjav.mjcf.build import BuildConfig, build_model, decimate
@@ -51,3 +52,26 @@ def test_visual_mesh_is_decimated_to_budget():
     assert (c2 == [200, 30, 30]).all(axis=1).any()  # colours follow the faces
     model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=20_000))
     assert model.mesh_facenum.sum() <= 20_000
+
+
+def test_decimated_furnished_apartment_compiles():
+    # decimation can leave a rare colour a single triangle; MuJoCo rejects meshes of < 4 vertices
+    # ("at least 4 vertices required" before such groups were merged into one extra geom)
+    from mjav.scenes.generator import generate_apartment
+
+    scene = generate_apartment(1001, n_rooms=7)
+    assert len(scene.faces) > 12_000
+    model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=6_000))
+    assert model.mesh_facenum.sum() < 0.6 * len(scene.faces)  # boxes and quads (~10k here) are kept whole
+    assert BuildConfig().max_visual_triangles == 12_000
+    # the floors and ceilings survive (a global quadric decimation collapsed their flat quads first)
+    v, f, _ = decimate(scene.vertices, scene.faces, scene.face_colors, 6_000)
+
+    def flat_area(vv, ff, z, up):
+        tri = vv[ff].astype(np.float64)
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        on = (np.abs(tri[:, :, 2] - z).max(1) < 1e-4) & ((n[:, 2] > 0) == up)
+        return 0.5 * np.linalg.norm(n[on], axis=1).sum()
+
+    for z, up in ((0.0, True), (scene.ceiling_height, False)):
+        assert flat_area(v, f, z, up) == pytest.approx(flat_area(scene.vertices, scene.faces, z, up), rel=0.01)

@@ -25,7 +25,9 @@ class BuildConfig:
 
     robot: RobotConfig = field(default_factory=RobotConfig)
     timestep: float = 0.02
-    max_visual_triangles: int = 50_000
+    # rendered triangles cost the depth frame (llvmpipe, 128²: ~0.25 ms per 1k on a loaded host);
+    # 12k keeps the generator-v2 catalog (median 15.9k in the scene mesh) within 2x of v1's frame
+    max_visual_triangles: int = 12_000
     znear: float = 0.05
     zfar: float = 20.0
     servo_kp: float = 20.0
@@ -33,18 +35,58 @@ class BuildConfig:
     color_levels: int = 8  # per channel, when grouping the visual mesh into per-colour geoms
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int):
-    """Reduce a mesh to at most ``budget`` triangles, keeping per-face colours (nearest old face)."""
+def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int, min_faces: int = 24):
+    """Reduce a mesh towards ``budget`` triangles, keeping per-face colours (nearest old face).
+
+    Connected parts are simplified one by one: heavy parts (more than ``min_faces`` triangles: a
+    cushion, a lamp shade) by a common ratio, never below ``min_faces``; light ones (boxes, floor
+    and ceiling quads) are kept as they are, since a quadric collapse of a flat open quad shrinks
+    its border at zero error (a global decimation of a furnished apartment removed its floors and
+    ceilings first). So the result exceeds ``budget`` when the light parts alone do. A scan (one
+    part holding most faces) is simplified as a whole.
+    """
     if len(faces) <= budget:
         return vertices, faces, colors
     import fast_simplification
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    target = 1.0 - budget / len(faces)
-    v2, f2 = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32), target_reduction=target)
+    n = len(vertices)
+    adj = coo_matrix((np.ones(2 * len(faces)), (np.r_[faces[:, 0], faces[:, 1]], np.r_[faces[:, 1], faces[:, 2]])),
+                     shape=(n, n))
+    _, vlab = connected_components(adj, directed=False)
+    flab = vlab[faces[:, 0]]
+    sizes = np.bincount(flab)
+    if sizes.max() > 0.5 * len(faces):  # a scan: one surface
+        v_out, f_out = fast_simplification.simplify(vertices.astype(np.float32), faces.astype(np.int32),
+                                                    target_reduction=1.0 - budget / len(faces))
+    else:
+        heavy = sizes[flab] > min_faces
+        light_n, heavy_n = int((~heavy).sum()), int(heavy.sum())
+        ratio = max(budget - light_n, 0) / max(heavy_n, 1)
+        comps = np.unique(flab[heavy])
+        for _ in range(4):  # small parts round their targets up: shrink the ratio until the budget holds
+            parts_v, parts_f, offset = [vertices], [faces[~heavy]], n
+            for comp in comps:
+                f = faces[flab == comp]
+                used, inv = np.unique(f, return_inverse=True)
+                keep = max(ratio, min_faces / len(f))
+                v2, f2 = fast_simplification.simplify(vertices[used].astype(np.float32),
+                                                      inv.reshape(-1, 3).astype(np.int32), target_reduction=1.0 - keep)
+                parts_v.append(np.asarray(v2, vertices.dtype))
+                parts_f.append(np.asarray(f2) + offset)
+                offset += len(v2)
+            got = sum(len(f) for f in parts_f)
+            if got <= budget or ratio * heavy_n <= min_faces * len(comps):
+                break
+            ratio *= (budget - light_n) / (got - light_n) * 0.98
+        v_out, f_out = np.concatenate(parts_v), np.concatenate(parts_f).astype(np.int64)
+    used, inv = np.unique(f_out, return_inverse=True)  # drop the vertices no face uses any more
+    v_out, f_out = np.asarray(v_out)[used], inv.reshape(-1, 3)
     old_centroids = vertices[faces].mean(1)
-    _, nearest = cKDTree(old_centroids).query(v2[f2].mean(1))
-    return v2, f2, colors[nearest]
+    _, nearest = cKDTree(old_centroids).query(v_out[f_out].mean(1))
+    return v_out, f_out, colors[nearest]
 
 
 def build_spec(scene: Scene, navgrid: NavGrid, cfg: BuildConfig | None = None) -> mujoco.MjSpec:
@@ -78,12 +120,18 @@ def _add_visual_mesh(spec: mujoco.MjSpec, scene: Scene, cfg: BuildConfig) -> Non
     # one mesh geom per quantised colour: MuJoCo meshes carry a single rgba
     q = (c.astype(np.int32) * cfg.color_levels // 256).clip(0, cfg.color_levels - 1)
     keys = (q[:, 0] * cfg.color_levels + q[:, 1]) * cfg.color_levels + q[:, 2]
+    # MuJoCo rejects a mesh of fewer than 4 vertices: after decimation a colour may keep a single
+    # triangle; such groups are drawn together in one extra geom (key -1) in their mean colour
+    small = [k for k in np.unique(keys) if len(np.unique(f[keys == k])) < 4]
+    keys = np.where(np.isin(keys, small), -1, keys)
     for k in np.unique(keys):
         sel = keys == k
         faces = f[sel]
         used, inverse = np.unique(faces, return_inverse=True)
+        if len(used) < 4:
+            continue  # only stray triangles of rare colours: nothing a 128² frame would show
         rgba = np.append(c[sel].mean(0) / 255.0, 1.0)
-        name = f"scene_visual_{int(k)}"
+        name = f"scene_visual_{int(k)}" if k >= 0 else "scene_visual_misc"
         spec.add_mesh(name=name, uservert=v[used].astype(np.float64).ravel().tolist(),
                       userface=inverse.reshape(-1, 3).astype(np.int32).ravel().tolist(),
                       inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
