@@ -58,7 +58,7 @@ def table(results: dict) -> str:
     for r in results["seeds"]:
         t, rnd = r["trained"], r["random"]
         rows.append(f"| {r['seed']} | {100 * t['success']:.0f}% / {t['spl']:.3f} | {t['progress_m']:.2f} m | "
-                    f"{t['num_steps']:.1f} | {100 * rnd['success']:.0f}% | {r['minutes']} |")
+                    f"{t['num_steps']:.1f} | {100 * rnd['success']:.0f}% | {r['minutes']} (load {r.get('load_average')}) |")
     success = [r["trained"]["success"] for r in results["seeds"]]
     rows.append("")
     rows.append(f"Mean {100 * sum(success) / len(success):.0f}% success over {len(success)} seeds "
@@ -82,17 +82,18 @@ def main(argv: list[str] | None = None) -> int:
                "machine": f"{os.cpu_count()} cores, {_cpu()}", "date": time.strftime("%Y-%m-%d"), "seeds": []}
     for seed in args.seeds:
         r = run_seed(seed, scratch)
-        results["seeds"].append(r)
+        r["load_average"] = round(os.getloadavg()[0], 1) if hasattr(os, "getloadavg") else None
+        results["seeds"] = [x for x in results["seeds"] if x["seed"] != seed] + [r]
         print(f"seed {seed}: trained {r['trained']['success']:.2f} / {r['trained']['spl']:.3f}, "
               f"random {r['random']['success']:.2f}, {r['minutes']} min", flush=True)
         if seed == 0:
             run = Path(r["run"])
             for name in ("config.yaml", "eval_val.json", "eval_val.md", "eval_val_random.json", "eval_val_random.md"):
                 shutil.copyfile(run / name, out / name)
-    for r in results["seeds"]:
-        r.pop("run")
-    (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-    print(table(results))
+        # written after every seed, so an interrupted regeneration keeps the seeds it finished
+        shipped = {**results, "seeds": [{k: v for k, v in x.items() if k != "run"} for x in results["seeds"]]}
+        (out / "results.json").write_text(json.dumps(shipped, indent=1) + "\n")
+    print(table(shipped))
     return 0
 
 

@@ -23,14 +23,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
 
-#: step name -> (command, what it writes); run in this order
-STEPS: dict[str, tuple[list[str], str]] = {
-    "episode-sets": ([PY, "scripts/make_episode_sets.py"], "assets/episodes/{val,test}.json.gz"),
-    "energy-doc": ([PY, "scripts/energy_example.py", "--write"], "docs/energy.md (worked example)"),
-    "notebook-results": ([PY, "scripts/make_notebook_results.py"], "notebooks/results/*.json, tables.md"),
-    "figures": ([PY, "scripts/run_notebooks.py"], "docs/figures/energy_vs_spl.png (notebooks executed)"),
-    "previews": ([PY, "-m", "mjav.preview", "--catalog-figures"], "docs/figures/<scene>.png"),
-    "quick-results": ([PY, "scripts/make_quick_results.py"], "docs/results/quick_pointgoal (training, 5 seeds)"),
+#: one preview per split (README shows the first)
+PREVIEWS = ("apartment_0", "frl_apartment_3", "apartment_2")
+#: step name -> (commands, what they write); run in this order
+STEPS: dict[str, tuple[list[list[str]], str]] = {
+    "episode-sets": ([[PY, "scripts/make_episode_sets.py"]], "assets/episodes/{val,test}.json.gz"),
+    "energy-doc": ([[PY, "scripts/energy_example.py", "--write"]], "docs/energy.md (worked example)"),
+    "notebook-results": ([[PY, "scripts/make_notebook_results.py"]], "notebooks/results/*.json, tables.md"),
+    "figures": ([[PY, "scripts/run_notebooks.py"]], "docs/figures/energy_vs_spl.png (notebooks executed)"),
+    "previews": ([[PY, "-m", "mjav.preview", "--scene", s, "--out", f"docs/figures/{s}.png"] for s in PREVIEWS],
+                 "docs/figures/<scene>.png (map, RGB and depth views)"),
+    "quick-results": ([[PY, "scripts/make_quick_results.py"]], "docs/results/quick_pointgoal (training, 5 seeds)"),
 }
 TRAINING = {"quick-results"}
 
@@ -43,16 +46,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="list the steps and exit")
     args = p.parse_args(argv)
     if args.list:
-        for name, (cmd, writes) in STEPS.items():
-            print(f"{name:17s} {' '.join(Path(c).name if c == PY else c for c in cmd):55s} -> {writes}")
+        for name, (cmds, writes) in STEPS.items():
+            shown = "; ".join(" ".join("python" if c == PY else c for c in cmd) for cmd in cmds)
+            print(f"{name:17s} {writes}\n{'':17s} {shown}")
         return 0
     names = args.only or [n for n in STEPS if args.training or n not in TRAINING]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     for name in names:
-        cmd, writes = STEPS[name]
+        cmds, writes = STEPS[name]
         t0 = time.perf_counter()
         print(f"== {name}: {writes}", flush=True)
-        subprocess.run(cmd, cwd=ROOT, env=env, check=True)
+        for cmd in cmds:
+            subprocess.run(cmd, cwd=ROOT, env=env, check=True)
         print(f"== {name}: done in {time.perf_counter() - t0:.0f} s", flush=True)
     return 0
 
