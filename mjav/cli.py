@@ -1,4 +1,4 @@
-"""Console entry points ``mjav-train`` and ``mjav-eval`` (thin: the work is in ``train.ppo`` / ``train.eval``).
+"""Console entry points ``mjav-train``, ``mjav-eval`` (thin: the work is in ``mjav.rl.cli``) and ``mjav-bake``.
 
 Imports are deferred so that ``--help`` is fast and environment worker processes, which re-run the
 main module, do not pay for torch and rsl-rl twice.
@@ -7,14 +7,59 @@ from __future__ import annotations
 
 
 def train_main(argv: list[str] | None = None) -> int:
-    """``mjav-train``: PPO training of a preset agent (see ``train.ppo``)."""
-    from train.ppo import main
+    """``mjav-train``: PPO training of a preset agent (see ``mjav.rl.cli``)."""
+    from mjav.rl.cli import train_main as main
 
     return main(argv)
 
 
 def eval_main(argv: list[str] | None = None) -> int:
-    """``mjav-eval``: evaluate a checkpoint on the test split's fixed episodes (see ``train.eval``)."""
-    from train.eval import main
+    """``mjav-eval``: evaluate a checkpoint on the test split's fixed episodes (see ``mjav.rl.cli``)."""
+    from mjav.rl.cli import eval_main as main
 
     return main(argv)
+
+
+def bake_main(argv: list[str] | None = None) -> None:
+    """``mjav-bake --scene NAME [--spacing 0.5] [--workers 2]``: bake ahead of training."""
+    import argparse
+    import logging
+    import time
+    from pathlib import Path
+
+    from mjav.acoustics.bake import bake, scene_points
+
+    ap = argparse.ArgumentParser(description="Bake scene acoustics (direct, image sources, late tail) into the cache.")
+    ap.add_argument("--scene", required=True, nargs="+", help="catalog scene name(s) or scene folder(s)")
+    ap.add_argument("--spacing", type=float, default=0.5, help="receiver lattice spacing in metres")
+    ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--spectrograms", action="store_true",
+                    help="also bake the scene's spectrogram table (every observation; see mjav.sensors.spectrogram_table)")
+    ap.add_argument("--sound", nargs="+", default=["telephone"], help="sounds of the tables (default telephone)")
+    ap.add_argument("--heading-bin", type=float, default=2.0,
+                    help="heading bin of the tables in degrees, as the task's heading_bin_deg (default 2; 10 is 5x smaller)")
+    ap.add_argument("--head", default="spherical", help="head model of the tables: spherical, kemar or none")
+    ap.add_argument("--audio-seed", type=int, default=0, help="tail-noise seed of the tables (task audio_seed)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    from mjav.scenes.catalog import load_scene
+
+    if args.spectrograms:
+        from mjav.suite.audio import prepare_audio
+
+        for name in args.scene:
+            for sound in args.sound:
+                t0 = time.perf_counter()
+                table = {"sound": sound, "head": args.head, "heading_bin_deg": args.heading_bin, "seed": args.audio_seed}
+                (tab,) = prepare_audio([name], spacing=args.spacing, table=table, num_workers=args.workers)
+                print(f"{name} / {sound}: spectrogram table {tab.data.shape} in {time.perf_counter() - t0:.1f} s, "
+                      f"{tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
+        return
+    for name in args.scene:
+        scene = load_scene(name)
+        src, rec = scene_points(scene, args.spacing)
+        t0 = time.perf_counter()
+        result = bake(scene, src, rec, num_workers=args.workers)
+        size = Path(result.path).stat().st_size / 2**20
+        print(f"{scene.name}: {len(src)} sources x {len(rec)} receivers, {time.perf_counter() - t0:.1f} s, "
+              f"{size:.1f} MiB at {result.path}")

@@ -235,10 +235,10 @@ class StallDepthScheduler:
 
 
 class CheckpointPolicy:
-    """A trained actor from a ``train`` checkpoint (file or run folder with ``config.yaml`` beside it).
+    """A trained actor from a ``mjav-train`` checkpoint (file or run folder with ``config.yaml`` beside it).
 
-    torch and ``train`` are imported here only; the file is read with ``torch.load(weights_only=True)``
-    (``train.checkpoints``; a folder: its newest ``model_<k>.pt``). The actor is built on the first observation, since its
+    torch and ``mjav.rl`` are imported here only; the file is read with ``torch.load(weights_only=True)``
+    (``mjav.rl.checkpoints``; a folder: its newest ``model_<k>.pt``). The actor is built on the first observation, since its
     encoders are sized from the observations; ``task`` and ``task_kwargs`` tell which task it was
     trained on, so callers can build a matching environment.
     """
@@ -249,11 +249,9 @@ class CheckpointPolicy:
 
         ``allow_any_class``: let the config name classes outside mjav, train and rsl_rl (a run folder is code).
         """
-        try:
-            from train.checkpoints import latest_checkpoint, load_checkpoint
-            from train.config import load_config
-        except ImportError as exc:
-            raise PolicyError(f"checkpoint {path}: the 'train' package is needed to load it ({exc})") from None
+        from mjav.rl.checkpoints import latest_checkpoint, load_checkpoint
+        from mjav.rl.config import load_config
+
         ckpt = latest_checkpoint(path)
         self.cfg = load_config(ckpt.parent / "config.yaml", device=device, allow_any_class=allow_any_class)
         state = load_checkpoint(ckpt, device)
@@ -277,9 +275,9 @@ class CheckpointPolicy:
         import torch
         from tensordict import TensorDict
 
-        from mjav.envs.worker import _as_chw  # the layout the trainer's vectorized env feeds the actor
+        from mjav.envs.worker import as_chw  # the layout the trainer's vectorized env feeds the actor
 
-        return TensorDict({k: torch.from_numpy(_as_chw(v)).unsqueeze(0).to(self.device) for k, v in observation.items()},
+        return TensorDict({k: torch.from_numpy(as_chw(v)).unsqueeze(0).to(self.device) for k, v in observation.items()},
                           batch_size=[1], device=self.device)
 
     def reset(self, env) -> None:
@@ -292,7 +290,7 @@ class CheckpointPolicy:
 
         obs = self._obs(time_step.observation)
         if self._actor is None:
-            from train.eval import build_policy
+            from mjav.rl.evaluation import build_policy
 
             self._actor = build_policy(self.cfg, obs, self._num_actions, self._state, self.device)
         with torch.inference_mode():

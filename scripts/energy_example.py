@@ -62,12 +62,12 @@ def default_policy():
     import torch
     from tensordict import TensorDict
 
-    from train.models import MultimodalRecurrentPolicy
+    from mjav.rl.models import MultimodalRecurrentPolicy
 
     obs = TensorDict({"depth": torch.zeros(1, 1, 128, 128), "spectrogram": torch.zeros(1, 2, 65, 26),
                       "pointgoal": torch.zeros(1, 2), "depth_on": torch.ones(1, 1)}, batch_size=[1])
     policy = MultimodalRecurrentPolicy(obs, {"actor": list(obs.keys())}, "actor", 4,
-                                       distribution_cfg={"class_name": "train.distributions:CategoricalDistribution"})
+                                       distribution_cfg={"class_name": "mjav.rl.distributions:CategoricalDistribution"})
     return policy
 
 

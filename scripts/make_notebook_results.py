@@ -44,8 +44,8 @@ RUNS = {
 
 
 def sensor_modality(obs_keys: list[str]) -> str:
-    """The tables' sensor column, as ``train.eval.sensor_modality`` writes it."""
-    from train.eval import sensor_modality as from_eval  # one definition for both writers
+    """The tables' sensor column, as ``mjav.rl.evaluation.sensor_modality`` writes it."""
+    from mjav.rl.evaluation import sensor_modality as from_eval  # one definition for both writers
 
     return from_eval(obs_keys)
 

@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from train import config as config_module
-from train.config import ConfigError, build_config, parse_frames
-from train.ppo import main as train_main
-from train.runner import load_checkpoint
+from mjav.rl import config as config_module
+from mjav.rl.config import ConfigError, build_config, parse_frames
+from mjav.rl.cli import train_main
+from mjav.rl.checkpoints import load_checkpoint
 
 
 @pytest.mark.parametrize("text, frames", [("4M", 4_000_000), ("4000000", 4_000_000), ("2.5M", 2_500_000),

@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from train.checkpoints import (CheckpointError, checkpoint_files, load_checkpoint, newest_readable, save_checkpoint)
-from train.config import ConfigError, build_config, load_config, save_config
-from train.interrupt import TrainingInterrupted, signals_deferred, stop_on_signals
-from train.ppo import latest_checkpoint
-from train.ppo import main as train_main
+from mjav.rl.checkpoints import (CheckpointError, checkpoint_files, load_checkpoint, newest_readable, save_checkpoint)
+from mjav.rl.config import ConfigError, build_config, load_config, save_config
+from mjav.rl.interrupt import TrainingInterrupted, signals_deferred, stop_on_signals
+from mjav.rl.checkpoints import latest_checkpoint
+from mjav.rl.cli import train_main
 
 TINY = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=1", "--set", "runner.num_steps_per_env=2"]
 

@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch.distributions import Categorical, kl_divergence
 
-from train.distributions import CategoricalDistribution
+from mjav.rl.distributions import CategoricalDistribution
 
 
 @pytest.fixture()

@@ -8,8 +8,8 @@ import pytest
 from mjav.scenes.episode_sets import read_episode_set, shipped_set_path
 from mjav.suite.episode_source import fixed_episode_set
 from mjav.suite.physics import scene_bundle
-from train.config import build_config
-from train.eval import evaluate
+from mjav.rl.config import build_config
+from mjav.rl.evaluation import evaluate
 
 
 def _cfg(*overrides: str) -> dict:

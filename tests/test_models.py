@@ -7,9 +7,9 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from train.config import ConfigError, build_config
-from train.models import MultimodalRecurrentPolicy, MultimodalTrunk, SharedTrunkCritic
-from train.ppo import train_cfg
+from mjav.rl.config import ConfigError, build_config
+from mjav.rl.models import MultimodalRecurrentPolicy, MultimodalTrunk, SharedTrunkCritic
+from mjav.rl.config import train_cfg
 
 KEYS = ["depth", "spectrogram", "pointgoal", "depth_on"]
 
@@ -44,10 +44,10 @@ class FakeEnv(VecEnv):
         return self.get_observations(), torch.rand(self.num_envs, generator=self.g), dones, {"time_outs": torch.zeros(self.num_envs)}
 
 
-def small_cfg(critic: str = "train.models:SharedTrunkCritic", **algorithm) -> dict:
+def small_cfg(critic: str = "mjav.rl.models:SharedTrunkCritic", **algorithm) -> dict:
     cfg = build_config("audiopointgoal", "test", ["env.num_envs=4"])
     cfg["runner"]["algorithm"].update(algorithm)
-    if critic != "train.models:SharedTrunkCritic":
+    if critic != "mjav.rl.models:SharedTrunkCritic":
         cfg["runner"]["critic"] = {**cfg["runner"]["actor"], "class_name": critic, "distribution_cfg": None}
     return train_cfg(cfg, KEYS) | {"multi_gpu": None, "num_steps_per_env": 12}
 
@@ -80,7 +80,7 @@ def rollout(alg: PPO, env: FakeEnv, steps: int = 12) -> list[torch.Tensor]:
 def test_acting_runs_the_depth_cnn_on_on_frames_only() -> None:
     obs = make_obs(4, [1, 0, 1, 0])
     policy = MultimodalRecurrentPolicy(obs, {"actor": KEYS}, "actor", 4, encoder_dim=16, rnn_hidden_dim=16,
-                                       distribution_cfg={"class_name": "train.distributions:CategoricalDistribution"})
+                                       distribution_cfg={"class_name": "mjav.rl.distributions:CategoricalDistribution"})
     sizes = record_batches(policy.trunk.encoders["depth"])
     actions = policy(obs, stochastic_output=True)
     assert actions.shape == (4, 4) and torch.all(actions.sum(1) == 1)
@@ -97,7 +97,7 @@ def test_acting_runs_the_depth_cnn_on_on_frames_only() -> None:
     assert torch.equal(a, policy.trunk(noisy))
 
 
-@pytest.mark.parametrize("algorithm", ["train.storage:SegmentPPO", "PPO"])
+@pytest.mark.parametrize("algorithm", ["mjav.rl.ppo:SegmentPPO", "PPO"])
 def test_update_recomputes_the_rollout_exactly_and_skips_padding_and_off_frames(algorithm: str) -> None:
     alg, env = make_alg(class_name=algorithm)
     logits = torch.stack(rollout(alg, env))  # (T, N, A) as seen while acting
@@ -140,7 +140,7 @@ def test_shared_critic_does_not_step_the_gru_twice() -> None:
 
 
 def test_unshared_critic_works_too() -> None:
-    alg, env = make_alg(critic="train.models:MultimodalRecurrentPolicy", share_cnn_encoders=False)
+    alg, env = make_alg(critic="mjav.rl.models:MultimodalRecurrentPolicy", share_cnn_encoders=False)
     assert isinstance(alg.critic, MultimodalRecurrentPolicy) and alg.critic.trunk is not alg.actor.trunk
     rollout(alg, env)
     assert all(torch.isfinite(torch.tensor(v)) for v in alg.update().values())
@@ -149,7 +149,7 @@ def test_unshared_critic_works_too() -> None:
 def test_scheduled_task_gets_eight_logits_and_blind_task_has_no_depth_cnn() -> None:
     obs = make_obs(2)
     policy = MultimodalRecurrentPolicy(obs, {"actor": KEYS}, "actor", 8, encoder_dim=8, rnn_hidden_dim=8,
-                                       distribution_cfg={"class_name": "train.distributions:CategoricalDistribution"})
+                                       distribution_cfg={"class_name": "mjav.rl.distributions:CategoricalDistribution"})
     assert policy(obs, stochastic_output=True).shape == (2, 8)
     blind = MultimodalTrunk(obs, ["spectrogram", "pointgoal"], encoder_dim=8, rnn_hidden_dim=8)
     assert list(blind.encoders) == ["spectrogram"] and not blind.gated and blind.feature_dim == 8 + 2
@@ -176,7 +176,7 @@ def test_config_validation_catches_silent_failures() -> None:
     with pytest.raises(ConfigError, match="silently drop"):
         build_config("pointgoal", "test", ["env.num_envs=3", "runner.algorithm.num_mini_batches=2"])
     with pytest.raises(ConfigError, match="stepped twice"):
-        build_config("pointgoal", "test", ["runner.critic.class_name=train.models:MultimodalRecurrentPolicy"])
+        build_config("pointgoal", "test", ["runner.critic.class_name=mjav.rl.models:MultimodalRecurrentPolicy"])
     with pytest.raises(ConfigError, match="needs runner.algorithm.share_cnn_encoders"):
         build_config("pointgoal", "test", ["runner.algorithm.share_cnn_encoders=false"])
     with pytest.raises(ConfigError, match="unknown key"):
@@ -190,7 +190,7 @@ def test_config_validation_catches_silent_failures() -> None:
 
 @pytest.mark.parametrize("budget", ["full", "quick", "test"])
 def test_every_preset_builds_a_valid_config_and_model(budget: str) -> None:
-    from train.presets import AGENTS
+    from mjav.rl.presets import AGENTS
 
     for agent in AGENTS:
         cfg = build_config(agent, budget)  # validation raises ConfigError on a setting that cannot work
@@ -211,7 +211,7 @@ def test_torchrun_without_cuda_is_refused(monkeypatch: pytest.MonkeyPatch) -> No
 
 
 def test_gru_step_loop_matches_nn_gru_with_resets() -> None:
-    from train.recurrence import gru_with_starts
+    from mjav.rl.recurrence import gru_with_starts
 
     torch.manual_seed(0)
     gru = torch.nn.GRU(6, 5, num_layers=2)
@@ -251,7 +251,7 @@ def test_bf16_encoders_give_float32_features_close_to_fp32() -> None:
 
 
 def test_polar_pointgoal_encoding_feeds_distance_and_bearing() -> None:
-    from train.models import polar
+    from mjav.rl.models import polar
 
     goals = torch.tensor([[3.0, 4.0], [0.0, -2.0], [0.0, 0.0]])
     expected = torch.tensor([[5.0, 0.6, 0.8], [2.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -276,7 +276,7 @@ def test_policy_reports_its_own_encoder_flops_default_and_small() -> None:
     from mjav.suite.energy_hook import reference_encoder_flops
 
     obs = make_obs(1, hw=128)
-    dist = {"class_name": "train.distributions:CategoricalDistribution"}
+    dist = {"class_name": "mjav.rl.distributions:CategoricalDistribution"}
     default = MultimodalRecurrentPolicy(obs, {"actor": KEYS}, "actor", 4, distribution_cfg=dist)
     # by hand: depth 128 -> 31 -> 14 -> 6 (strides 4/2/2), spectrogram 65x26 -> 31x11 -> 15x5 -> 13x3; 2 FLOPs/MAC
     depth = 2 * (31 * 31 * 32 * 8 * 8 * 1 + 14 * 14 * 64 * 4 * 4 * 32 + 6 * 6 * 64 * 3 * 3 * 64 + 64 * 6 * 6 * 512)

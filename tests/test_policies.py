@@ -81,8 +81,8 @@ def test_make_policy_names_and_errors(tmp_path):
 
 def test_checkpoint_policy_drives_its_own_task(open_room, tmp_path):
     torch = pytest.importorskip("torch")
-    from train.config import build_config, save_config
-    from train.eval import build_policy
+    from mjav.rl.config import build_config, save_config
+    from mjav.rl.evaluation import build_policy
 
     cfg = build_config("pointgoal", "test")
     save_config(cfg, tmp_path / "config.yaml")

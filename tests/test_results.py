@@ -98,7 +98,7 @@ def test_pooled_rates_weigh_every_step():
 
 
 def test_a_train_eval_report_loads(tmp_path):
-    eval_mod = pytest.importorskip("train.eval")
+    eval_mod = pytest.importorskip("mjav.rl.evaluation")
     episodes = _report()["episodes"]
     report = {"task": "audiopointgoal", "agent": "audiopointgoal", "checkpoint": "run/model_3.pt", "split": "test",
               "num_episodes": 2, "deterministic": False, "sensor_modality": eval_mod.sensor_modality(["depth", "pointgoal"]),

@@ -67,8 +67,8 @@ def test_defaults_and_good_values_pass():
 
 
 def test_trainer_checks_options_before_baking(monkeypatch):
-    import train.ppo as ppo
-    from train.config import ConfigError, build_config
+    import mjav.rl.training as ppo
+    from mjav.rl.config import ConfigError, build_config
 
     with pytest.raises(ConfigError, match="env.task_kwargs: task 'audiopointgoal': option sound='telefone'"):
         build_config("audiopointgoal", "test", ["env.task_kwargs.sound=telefone"])

@@ -8,12 +8,13 @@ import pytest
 import torch
 
 from mjav.envs.vec import MjavVecEnv
-from train.config import build_config, load_config
-from train.constrained import LagrangianEnergy
-from train.eval import main as eval_main
-from train.ppo import main as train_main
-from train.ppo import env_factory, make_env, train_cfg
-from train.runner import CheckpointError, MjavRunner, load_checkpoint
+from mjav.rl.config import build_config, load_config
+from mjav.rl.constrained import LagrangianEnergy
+from mjav.rl.cli import eval_main
+from mjav.rl.cli import train_main
+from mjav.rl.training import env_factory, make_env, train_cfg
+from mjav.rl.checkpoints import CheckpointError, load_checkpoint
+from mjav.rl.runner import MjavRunner
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_lagrangian_reward_is_reward_minus_lambda_energy() -> None:
 
 
 def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
-    from train.config import ConfigError
+    from mjav.rl.config import ConfigError
 
     cfg = build_config("pointgoal", "test", ["runner.algorithm.learning_rate=3e-4", "runner.algorithm.clip_param=0.2"])
     assert cfg["runner"]["algorithm"]["learning_rate"] == 3e-4  # YAML 1.1 alone would give the string '3e-4'
@@ -138,7 +139,7 @@ def test_overrides_read_exponent_numbers_and_refuse_text_for_numbers() -> None:
 
 def test_env_is_charged_the_trained_models_own_flops(run: Path) -> None:
     from mjav.suite.energy_hook import reference_encoder_flops
-    from train.eval import build_policy
+    from mjav.rl.evaluation import build_policy
 
     cfg = load_config(run / "config.yaml")
     env = make_env(cfg, num_envs=1)
@@ -161,7 +162,7 @@ def test_env_is_charged_the_trained_models_own_flops(run: Path) -> None:
 def test_resume_skips_a_cut_short_checkpoint_and_keeps_it(run: Path, tmp_path: Path, capsys) -> None:
     import shutil
 
-    from train.checkpoints import checkpoint_files
+    from mjav.rl.checkpoints import checkpoint_files
 
     copy = tmp_path / "run"
     shutil.copytree(run, copy)
@@ -178,3 +179,60 @@ def test_resume_skips_a_cut_short_checkpoint_and_keeps_it(run: Path, tmp_path: P
     assert (copy / f"{newest.name}.broken").read_bytes() == data[: len(data) // 2], "never deleted"
     assert load_checkpoint(str(newest))["iter"] == int(newest.stem.split("_")[1]), "redone from the older one"
     assert not list(copy.glob(".*.tmp")) and (copy / "model_best.pt").exists()
+
+
+def test_a_run_folder_of_the_previous_layout_loads_resumes_and_evaluates(run: Path, tmp_path: Path, capsys) -> None:
+    """A config.yaml written when the classes lived in train/ (train.models:..., train.storage:SegmentPPO,
+    train.distributions:...) is read with the library's names and one notice line; its checkpoints load,
+    resume and evaluate as before, and the config written back names the new classes."""
+    import shutil
+
+    from mjav.policies import CheckpointPolicy
+
+    old = tmp_path / "old"
+    shutil.copytree(run, old)
+    text = (old / "config.yaml").read_text()
+    for new, former in (("mjav.rl.ppo:SegmentPPO", "train.storage:SegmentPPO"), ("mjav.rl.models:", "train.models:"),
+                        ("mjav.rl.distributions:", "train.distributions:")):
+        assert new in text
+        text = text.replace(new, former)
+    (old / "config.yaml").write_text(text)
+    capsys.readouterr()
+    cfg = load_config(old / "config.yaml")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "uses the old class path(s) train.storage:SegmentPPO" in err[0]
+    assert "read as mjav.rl.ppo:SegmentPPO" in err[0] and "mjav.rl.models:MultimodalRecurrentPolicy" in err[0]
+    assert cfg["runner"]["algorithm"]["class_name"] == "mjav.rl.ppo:SegmentPPO"
+    assert cfg["runner"]["critic"]["class_name"] == "mjav.rl.models:SharedTrunkCritic"
+    assert cfg["runner"]["actor"]["distribution_cfg"]["class_name"] == "mjav.rl.distributions:CategoricalDistribution"
+    assert CheckpointPolicy(old).task == "pointgoal"  # mjav.policies loads it through the library
+    out = old / "eval.json"
+    assert eval_main([str(old / "model_1.pt"), "--episodes", "2", "--split", "val", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["num_episodes"] == 2
+    assert train_main(["--resume", str(old), "--iterations", "3"]) == 0
+    assert load_checkpoint(str(old / "model_2.pt"))["iter"] == 2
+    assert "train.models" not in (old / "config.yaml").read_text(), "the resumed run writes the new names"
+
+
+def test_plain_rsl_rl_ppo_gets_the_configs_optimizer_and_threads() -> None:
+    """runner.algorithm.class_name=PPO runs as mjav.rl.ppo:PaddedPPO: Adam's eps and the thread counts
+    of the config apply (they used to be patched onto the runner's algorithm after construction)."""
+    from mjav.rl.ppo import PaddedPPO, SegmentPPO
+    from mjav.rl.storage import SegmentRolloutStorage
+
+    before = torch.get_num_threads()
+    for name, storage in (("PPO", "RolloutStorage"), ("mjav.rl.ppo:SegmentPPO", "SegmentRolloutStorage")):
+        cfg = build_config("pointgoal", "test", [f"runner.algorithm.class_name={name}", "env.num_envs=2",
+                                                 "optimizer.eps=1e-3", "threads.act=1", "threads.update=1"])
+        env = make_env(cfg)
+        try:
+            runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), None, "cpu",
+                                cfg["optimizer"], cfg["threads"])
+            assert isinstance(runner.alg, PaddedPPO) and type(runner.alg.storage).__name__ == storage
+            assert isinstance(runner.alg, SegmentPPO) == (storage == "SegmentRolloutStorage")
+            assert isinstance(runner.alg.storage, SegmentRolloutStorage) == isinstance(runner.alg, SegmentPPO)
+            assert all(g["eps"] == 1e-3 and g["betas"] == (0.9, 0.999) for g in runner.alg.optimizer.param_groups)
+            assert (runner.alg.act_threads, runner.alg.update_threads) == (1, 1) and torch.get_num_threads() == 1
+        finally:
+            env.close()
+            torch.set_num_threads(before)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from train.eval import evaluate, mean_metrics, sensor_modality
+from mjav.rl.evaluation import evaluate, mean_metrics, sensor_modality
 
 
 def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") -> dict[str, Any]:

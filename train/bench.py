@@ -25,9 +25,9 @@ from collections import defaultdict
 
 from rsl_rl.runners import OnPolicyRunner
 
-from train.config import build_config
-from train.ppo import make_env, seed_everything, train_cfg
-from train.runner import MjavRunner
+from mjav.rl.config import build_config
+from mjav.rl.training import make_env, seed_everything, train_cfg
+from mjav.rl.runner import MjavRunner
 
 
 MOTION_PRIOR = [0.02, 0.60, 0.19, 0.19]  # stop, forward, left, right
@@ -36,7 +36,7 @@ DEPTH_REQUEST_RATE = 0.25
 
 def action_prior(preset: str) -> list[float]:
     """The benchmark's initial action probabilities for an agent preset (8 actions when it schedules depth)."""
-    from train.presets import AGENTS
+    from mjav.rl.presets import AGENTS
 
     if "scheduled" not in AGENTS[preset]["env"]["task"]:
         return list(MOTION_PRIOR)

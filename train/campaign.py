@@ -34,7 +34,8 @@ import torch
 
 from mjav.cache import atomic_file
 from mjav.paths import cache_dir
-from train.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
+from mjav.rl.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
+from train.reference_tables import read_curve
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -92,7 +93,7 @@ class Campaign:
 
     def _newest(self, agent: str) -> tuple[Path | None, dict | None]:
         """The newest checkpoint of the agent's run that reads, and its contents (None, None without one)."""
-        from train.checkpoints import newest_readable
+        from mjav.rl.checkpoints import newest_readable
 
         if not self.run_dir(agent).is_dir():
             return None, None
@@ -147,7 +148,7 @@ class Campaign:
         self.finish(agent, cfg, done)
 
     def _train(self, cfg: dict, run_dir: Path, init: dict | None) -> None:
-        from train.ppo import train
+        from mjav.rl.training import train
 
         train(cfg, run_dir, resume=run_dir if init is None else None, initial_weights=init)
 
@@ -158,7 +159,7 @@ class Campaign:
         return found
 
     def _evaluate(self, agent: str, split: str, episodes: int) -> dict:
-        from train.eval import evaluate
+        from mjav.rl.evaluation import evaluate
 
         ckpt = self._checkpoint(agent)
         cfg = load_config(ckpt.parent / "config.yaml")
@@ -261,7 +262,7 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
     ``policy.pt`` is a checkpoint ``mjav-eval``, ``mjav.video --policy`` and ``CheckpointPolicy`` load
     (with ``config.yaml`` beside it); both load with ``torch.load(..., weights_only=True)``.
     """
-    from train.runner import load_checkpoint
+    from mjav.rl.checkpoints import load_checkpoint
 
     state = load_checkpoint(str(checkpoint))
     half = lambda sd: {k: (v.half() if v.is_floating_point() else v) for k, v in sd.items()}  # noqa: E731
@@ -269,15 +270,6 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
         payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
         with atomic_file(out / name) as tmp:
             torch.save(payload, tmp)
-
-
-def read_curve(path: Path) -> list[dict[str, Any]]:
-    """The rows of a ``curve.csv`` (empty if there is none)."""
-    try:
-        with open(path, newline="") as f:
-            return list(csv.DictReader(f))
-    except FileNotFoundError:
-        return []
 
 
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -8,9 +8,11 @@ compute and motion, and the reference paper's numbers in their own columns. It a
 """
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -114,10 +116,17 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def read_curve(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``curve.csv`` (empty if there is none)."""
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        return []
+
+
 def plot_curves(results_dir: Path, agents: tuple[str, ...]) -> bool:
     """Draw every agent's val SPL against frames into ``spl_vs_frames.png``; False if no curve exists."""
-    from train.campaign import read_curve
-
     curves = {a: read_curve(results_dir / a / "curve.csv") for a in agents}
     curves = {a: rows for a, rows in curves.items() if rows}
     if not curves:

@@ -6,17 +6,16 @@ depends on (scene content, material table, positions, engine version, parameters
 atomically, and rebuilt with a warning if it fails its checksum. Every source has its own seeded
 generator, so the result does not depend on the number of workers.
 
-Command line: ``python -m mjav.acoustics.bake --scene NAME [--spacing 0.5]``.
+Command line: ``mjav-bake --scene NAME [--spacing 0.5]`` (``mjav.cli.bake_main``: it also bakes the
+suite's spectrogram tables, so it lives above ``mjav.suite``).
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -183,64 +182,23 @@ def _assemble(results: list[dict], src, rec, params: AcousticParams, table: Mate
     }
 
 
-# ---------------------------------------------------------------------- command line glue
-def scene_points(scene: Scene, spacing: float = 0.5,
-                 params: AcousticParams | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Sources and receivers of a catalog scene: the episode goal candidates and the navgrid lattice.
+# ------------------------------------------ the points a scene is baked at (mjav-bake: mjav.cli.bake_main)
+def scene_points(scene: Scene, spacing: float = 0.5, params: AcousticParams | None = None, *,
+                 grid=None, goals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sources and receivers of a scene: the episode goal candidates and the navgrid lattice.
 
     The only place that knows about navigation grids and episodes: source ``i`` is goal candidate
     ``i`` (``Episode.goal_index``); receivers are the navigable lattice at ``spacing``. Sources sit
-    at ``source_height`` and receivers (ears) at ``ear_height`` above the floor.
+    at ``source_height`` and receivers (ears) at ``ear_height`` above the floor. ``grid`` and
+    ``goals`` (a scene bundle's ``navgrid`` and ``goals``) are built from ``scene`` when not given.
     """
     from mjav.scenes.episodes import goal_candidates
     from mjav.scenes.navgrid import NavGrid
 
     params = params or AcousticParams()
-    grid = NavGrid.build(scene)
+    grid = NavGrid.build(scene) if grid is None else grid
     rec_xy = grid.sample_points(spacing)
-    src_xy = goal_candidates(grid)
+    src_xy = goal_candidates(grid) if goals is None else goals
     z0 = scene.floor_height
     return (np.c_[src_xy, np.full(len(src_xy), z0 + params.source_height)],
             np.c_[rec_xy, np.full(len(rec_xy), z0 + params.ear_height)])
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m mjav.acoustics.bake --scene NAME [--spacing 0.5] [--workers 2]``: bake ahead of training."""
-    ap = argparse.ArgumentParser(description="Bake scene acoustics (direct, image sources, late tail) into the cache.")
-    ap.add_argument("--scene", required=True, nargs="+", help="catalog scene name(s) or scene folder(s)")
-    ap.add_argument("--spacing", type=float, default=0.5, help="receiver lattice spacing in metres")
-    ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-    ap.add_argument("--spectrograms", action="store_true",
-                    help="also bake the scene's spectrogram table (every observation; see mjav.sensors.spectrogram_table)")
-    ap.add_argument("--sound", nargs="+", default=["telephone"], help="sounds of the tables (default telephone)")
-    ap.add_argument("--heading-bin", type=float, default=2.0,
-                    help="heading bin of the tables in degrees, as the task's heading_bin_deg (default 2; 10 is 5x smaller)")
-    ap.add_argument("--head", default="spherical", help="head model of the tables: spherical, kemar or none")
-    ap.add_argument("--audio-seed", type=int, default=0, help="tail-noise seed of the tables (task audio_seed)")
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from mjav.scenes.catalog import load_scene
-
-    if args.spectrograms:
-        from mjav.suite.audio import prepare_audio
-
-        for name in args.scene:
-            for sound in args.sound:
-                t0 = time.perf_counter()
-                table = {"sound": sound, "head": args.head, "heading_bin_deg": args.heading_bin, "seed": args.audio_seed}
-                (tab,) = prepare_audio([name], spacing=args.spacing, table=table, num_workers=args.workers)
-                print(f"{name} / {sound}: spectrogram table {tab.data.shape} in {time.perf_counter() - t0:.1f} s, "
-                      f"{tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
-        return
-    for name in args.scene:
-        scene = load_scene(name)
-        src, rec = scene_points(scene, args.spacing)
-        t0 = time.perf_counter()
-        result = bake(scene, src, rec, num_workers=args.workers)
-        size = Path(result.path).stat().st_size / 2**20
-        print(f"{scene.name}: {len(src)} sources x {len(rec)} receivers, {time.perf_counter() - t0:.1f} s, "
-              f"{size:.1f} MiB at {result.path}")
-
-
-if __name__ == "__main__":
-    main()

@@ -67,14 +67,14 @@ class SuiteEnvFactory:
         )
 
 
-def _as_chw(value: Any) -> np.ndarray:
+def as_chw(value: Any) -> np.ndarray:
     """Observation as float32, images moved from (H, W, C) to (C, H, W) for the CNNs."""
     arr = np.asarray(value, dtype=np.float32)
     return arr.transpose(2, 0, 1) if arr.ndim == 3 else arr.reshape(-1) if arr.ndim == 0 else arr
 
 
-def _specs(env: Any) -> dict:
-    obs = {k: _as_chw(np.zeros(s.shape, np.float32)).shape for k, s in env.observation_spec().items()}
+def observation_specs(env: Any) -> dict:
+    obs = {k: as_chw(np.zeros(s.shape, np.float32)).shape for k, s in env.observation_spec().items()}
     action = env.action_spec()
     if not hasattr(action, "num_values"):
         raise TypeError(f"MjavVecEnv needs a DiscreteArray action spec, got {action!r}")
@@ -132,7 +132,7 @@ class _Envs:
     def write(self, k: int, observation: dict) -> None:
         row = self.indices[k]
         for key, view in self.views.items():
-            view[row] = _as_chw(observation[key])
+            view[row] = as_chw(observation[key])
 
     def reset_one(self, k: int) -> None:
         self.context = (self.indices[k], "reset")
@@ -191,7 +191,7 @@ def worker_main(conn: Any, factory: Callable, indices: list[int], seeds: list[in
     envs = _Envs(factory, indices, track_energy)
     try:
         envs.build(seeds)
-        conn.send(("ok", _specs(envs.envs[0])))
+        conn.send(("ok", observation_specs(envs.envs[0])))
         while True:
             try:
                 command, data = conn.recv()

@@ -12,17 +12,14 @@ from typing import Callable
 import dm_env
 import numpy as np
 
-from mjav.acoustics.bake import AcousticParams, bake
+from mjav.acoustics.bake import AcousticParams, bake, scene_points
 from mjav.sensors.audio import BinauralAudio
+from mjav.suite.options import COMMON_OPTIONS, defaults
 
 def scene_acoustics(bundle, spacing: float = 0.5, params: AcousticParams | None = None, progress: bool = True):
     """The (cached) acoustic bake of a scene bundle: goal candidates x receiver lattice."""
     params = params or AcousticParams()
-    z0 = bundle.scene.floor_height
-    goals = bundle.goals
-    receivers = bundle.navgrid.sample_points(spacing)
-    sources = np.c_[goals, np.full(len(goals), z0 + params.source_height)]
-    ears = np.c_[receivers, np.full(len(receivers), z0 + params.ear_height)]
+    sources, ears = scene_points(bundle.scene, spacing, params, grid=bundle.navgrid, goals=bundle.goals)
     # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
     # or an unguarded script bakes in parallel too
     return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=2)
@@ -115,9 +112,7 @@ def prepare_task_audio(scenes, task_kwargs: dict | None = None, progress: bool =
     """Bake ahead what an audio task with ``task_kwargs`` reads in ``scenes``: the acoustics, and with
     ``spectrogram_table="bake"`` the spectrogram table (the trainer and the benchmark call it once in
     their main process, so their env workers read the cache instead of each baking the same scene)."""
-    from mjav.suite.navigation_tasks import COMMON_DEFAULTS
-
-    kw = {**COMMON_DEFAULTS, **(task_kwargs or {})}
+    kw = {**defaults(COMMON_OPTIONS), **(task_kwargs or {})}  # the tasks' COMMON_DEFAULTS
     table = None
     if kw["spectrogram_table"] == "bake" and kw["audio_output"] == "spectrogram" and isinstance(kw["sound"], str):
         table = {"sound": kw["sound"], "head": kw["head"], "heading_bin_deg": kw["heading_bin_deg"], "seed": kw["audio_seed"]}

@@ -34,9 +34,9 @@ def reference_encoder_flops(depth_size: int = 128, hidden: int = 512, sensors: t
     1-D observations fed to the GRU as they are (pointgoal 2, depth_on 1, energy_budget 1).
     """
     flops = {}
-    if "depth" in sensors:  # strides 4/2/2 as train.models.DEPTH_LAYOUT (6x6 after conv 3 at 128^2)
+    if "depth" in sensors:  # strides 4/2/2 as mjav.rl.encoders.DEPTH_LAYOUT (6x6 after conv 3 at 128^2)
         flops["depth"] = conv_stack_flops((1, depth_size, depth_size), [(32, 8, 4), (64, 4, 2), (64, 3, 2)], 512)
-    if "spectrogram" in sensors:  # the small layout (train.models.AUDIO_LAYOUT_SMALL): 26 bins < 30
+    if "spectrogram" in sensors:  # the small layout (mjav.rl.encoders.AUDIO_LAYOUT_SMALL): 26 bins < 30
         flops["spectrogram"] = conv_stack_flops((2, 65, 26), [(32, 5, 2), (64, 3, 2), (64, 3, 1)], 512)
     gru_in = 512 * len(flops) + vector_dim
     flops[CORE] = 2 * 3 * (gru_in * hidden + hidden * hidden) + 2 * hidden * num_actions

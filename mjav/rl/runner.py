@@ -1,7 +1,7 @@
-"""rsl-rl's OnPolicyRunner with safe checkpoints, Adam settings, a periodic console table and a progress bar.
+"""rsl-rl's OnPolicyRunner with safe checkpoints, the config's Adam settings and threads, a periodic console table and a progress bar.
 
 Checkpoint ``model_<k>.pt`` holds the state after iteration ``k`` (0-based): tensors and plain containers
-only, written atomically and read back with ``torch.load(weights_only=True)`` (``train.checkpoints``).
+only, written atomically and read back with ``torch.load(weights_only=True)`` (``mjav.rl.checkpoints``).
 Resuming from it continues with iteration k + 1.
 """
 from __future__ import annotations
@@ -12,13 +12,15 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils import resolve_callable
 from rsl_rl.utils.logger import Logger
 from tqdm import tqdm
 
-from train.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from train.interrupt import signals_deferred
+from mjav.rl.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
+from mjav.rl.interrupt import signals_deferred
 
 __all__ = ["CheckpointError", "MjavRunner", "load_checkpoint"]
 
@@ -56,31 +58,21 @@ class _PeriodicLogger(Logger):
 
 
 class MjavRunner(OnPolicyRunner):
-    """OnPolicyRunner + seed Adam settings, safe load/resume, and the constraint's state in checkpoints."""
+    """OnPolicyRunner + the config's Adam settings and threads, safe load/resume, and the constraint's state in checkpoints."""
 
     def __init__(self, env: VecEnv, train_cfg: dict, log_dir: str | None, device: str, optimizer_cfg: dict,
                  threads: dict | None = None) -> None:
-        """Build rsl-rl's runner, then set Adam's betas/eps (rsl-rl only exposes the learning rate)."""
-        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
-        for group in self.alg.optimizer.param_groups:
-            group["betas"] = tuple(optimizer_cfg.get("betas", group.get("betas", (0.9, 0.999))))
-            group["eps"] = float(optimizer_cfg.get("eps", group.get("eps", 1e-8)))
-        threads = threads or {}
-        default = torch.get_num_threads()
-        self.act_threads = int(threads.get("act") or default)
-        self.update_threads = int(threads.get("update") or default)
-        torch.set_num_threads(self.act_threads)
-        update = self.alg.update
+        """Build rsl-rl's runner; the algorithm gets Adam's betas/eps and the thread counts (``mjav.rl.ppo``).
 
-        def update_with_threads() -> dict[str, float]:
-            # The env workers are idle during the update: give the trainer its own thread count there.
-            torch.set_num_threads(self.update_threads)
-            try:
-                return update()
-            finally:
-                torch.set_num_threads(self.act_threads)
-
-        self.alg.update = update_with_threads  # this instance only; the library is untouched
+        rsl-rl's plain ``PPO`` runs as ``mjav.rl.ppo:PaddedPPO`` (the same algorithm taking these settings);
+        another algorithm class (a trusted config's own) must accept the same keyword arguments.
+        """
+        algorithm = dict(train_cfg["algorithm"])
+        if resolve_callable(algorithm["class_name"]) is PPO:
+            algorithm["class_name"] = "mjav.rl.ppo:PaddedPPO"
+        algorithm.update(optimizer_betas=optimizer_cfg.get("betas"), optimizer_eps=optimizer_cfg.get("eps"),
+                         threads=dict(threads or {}))
+        super().__init__(env, {**train_cfg, "algorithm": algorithm}, log_dir=log_dir, device=device)
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl-rl's loop, with the console table every ``log_interval`` iterations and a progress bar."""
@@ -90,7 +82,7 @@ class MjavRunner(OnPolicyRunner):
     def save(self, path: str, infos: dict | None = None) -> None:
         """Save models, optimizer, iteration and (plain) infos, including the constraint's multiplier.
 
-        Atomic (``train.checkpoints.save_checkpoint``); a SIGTERM/SIGINT arriving meanwhile waits for the end.
+        Atomic (``mjav.rl.checkpoints.save_checkpoint``); a SIGTERM/SIGINT arriving meanwhile waits for the end.
         """
         infos = dict(infos or {})
         if hasattr(self.env, "state_dict"):

@@ -6,7 +6,7 @@ rollout storage keeps actions as float rows of width ``env.num_actions``. So a d
 as a one-hot row of width ``num_actions``: storage, the PPO ratio and the KL schedule all work unchanged,
 and the vectorized environment turns a row back into an index with ``argmax``.
 
-Resolved by rsl-rl's config as ``{"class_name": "train.distributions:CategoricalDistribution"}``.
+Resolved by rsl-rl's config as ``{"class_name": "mjav.rl.distributions:CategoricalDistribution"}``.
 """
 from __future__ import annotations
 

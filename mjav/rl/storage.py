@@ -1,14 +1,14 @@
-"""Recurrent PPO mini-batches without padding: an rsl-rl storage and the PPO class that uses it.
+"""Recurrent PPO mini-batches without padding: the rollout storage of ``mjav.rl.ppo.SegmentPPO``.
 
 rsl-rl's ``recurrent_mini_batch_generator`` cuts the rollout at every episode end and zero-pads each piece
 to the rollout length T. With short episodes (an untrained agent that stops after a few steps) that is tens
 of times more frames than the rollout holds: for 16 envs x 150 steps of 128x128 depth + spectrogram, several
 GB copied once per update. ``SegmentRolloutStorage`` instead yields the rollout as it is, (T, N_mb), with
 ``masks`` a ``RolloutSegments`` (where trajectories start) and the stored hidden state of every step;
-``train.models`` resets the GRU to the stored state at each start, which reproduces the acting-time
+``mjav.rl.models`` resets the GRU to the stored state at each start, which reproduces the acting-time
 outputs exactly (tested).
 
-Resolved by rsl-rl's config as ``{"class_name": "train.storage:SegmentPPO", ...}``.
+The algorithm using it is ``mjav.rl.ppo:SegmentPPO`` (its ``storage_class``).
 """
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ from collections.abc import Generator
 from dataclasses import dataclass
 
 import torch
-from rsl_rl.algorithms import PPO
 from rsl_rl.storage import RolloutStorage
 
 
@@ -29,6 +28,13 @@ class RolloutSegments:
 
 class SegmentRolloutStorage(RolloutStorage):
     """RolloutStorage whose recurrent mini-batches are unpadded (T, N_mb) slices of the rollout."""
+
+    @classmethod
+    def like(cls, storage: RolloutStorage) -> RolloutStorage:
+        """A fresh (empty) storage of this class with the shapes of ``storage`` (an rsl-rl RolloutStorage)."""
+        template = storage.observations[0]  # (N, ...) of every observation key
+        return cls(storage.training_type, storage.num_envs, storage.num_transitions_per_env, template,
+                   storage.actions_shape, storage.device)
 
     def recurrent_mini_batch_generator(
         self, num_mini_batches: int, num_epochs: int = 8
@@ -65,13 +71,3 @@ def _states(saved: list[torch.Tensor] | None, envs: slice) -> torch.Tensor | tup
         return None
     states = tuple(s[:, :, envs] for s in saved)
     return states[0] if len(states) == 1 else states
-
-
-class SegmentPPO(PPO):
-    """rsl-rl's PPO with ``SegmentRolloutStorage`` (everything else unchanged)."""
-
-    def __init__(self, actor: torch.nn.Module, critic: torch.nn.Module, storage: RolloutStorage, **kwargs: object) -> None:
-        """As PPO; the storage rsl-rl built becomes a SegmentRolloutStorage (a subclass adding no state)."""
-        if type(storage) is RolloutStorage:
-            storage.__class__ = SegmentRolloutStorage
-        super().__init__(actor, critic, storage, **kwargs)  # type: ignore[arg-type]

@@ -4,7 +4,7 @@ The energy model charges each observation the FLOPs of the encoders that ran and
 depend on the model (layers, widths, observation shapes), so the trainer and ``mjav-eval`` build
 the config's actor once on one probe env's observation shapes and pass its counts
 (``MultimodalRecurrentPolicy.encoder_flops``) in ``env.task_kwargs.encoder_flops``
-(``train.ppo.make_env``; a config that sets them explicitly keeps its own).
+(``mjav.rl.training.make_env``; a config that sets them explicitly keeps its own).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import copy
 import torch
 from tensordict import TensorDict
 
-from mjav.envs.worker import _specs  # the shapes MjavVecEnv hands the policy: one definition
+from mjav.envs.worker import observation_specs  # the shapes MjavVecEnv hands the policy: one definition
 
 
 def model_encoder_flops(cfg: dict, split: str | None = None) -> dict[str, int]:
@@ -24,13 +24,13 @@ def model_encoder_flops(cfg: dict, split: str | None = None) -> dict[str, int]:
     """
     from rsl_rl.utils import resolve_class
 
-    from train.ppo import env_factory, train_cfg  # deferred: train.ppo imports this module
+    from mjav.rl.config import env_factory, train_cfg
 
     # the shapes do not depend on the episodes: skip building a fixed episode set for the probe
     probe = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "episode_sampling": "random"}}}
     env = env_factory(probe, split)(0, cfg["seed"])
     try:
-        spec = _specs(env)
+        spec = observation_specs(env)
     finally:
         env.close()
     obs = TensorDict({k: torch.zeros(1, *shape) for k, shape in spec["obs"].items()}, batch_size=[1])

@@ -5,10 +5,10 @@ The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 * ``env``: the suite task and the vectorized env (``num_envs`` None = ENVS_PER_CORE per CPU core, in one
   worker process per core);
 * ``runner``: rsl-rl's ``OnPolicyRunner`` train config, with classes resolved by name
-  (``"train.storage:SegmentPPO"``, ``"train.models:MultimodalRecurrentPolicy"``,
-  ``"train.distributions:CategoricalDistribution"``); plain ``"PPO"`` works too (padded mini-batches);
+  (``"mjav.rl.ppo:SegmentPPO"``, ``"mjav.rl.models:MultimodalRecurrentPolicy"``,
+  ``"mjav.rl.distributions:CategoricalDistribution"``); ``"mjav.rl.ppo:PaddedPPO"`` (or plain ``"PPO"``) for padded mini-batches;
 * ``optimizer``: Adam's betas/eps, applied to rsl-rl's optimizer after construction;
-* ``constraint``: None, or the energy budget of the Lagrangian variant (``train.constrained``);
+* ``constraint``: None, or the energy budget of the Lagrangian variant (``mjav.rl.constrained``);
 * ``threads``: torch CPU threads of the trainer while acting and while updating.
 """
 from __future__ import annotations
@@ -17,6 +17,7 @@ import copy
 import math
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +25,8 @@ import yaml
 
 from mjav.cache import atomic_write_bytes
 from mjav.errors import MjavError
-from train.presets import AGENTS, BUDGETS
-from train.trust import check_class_names
+from mjav.rl.presets import AGENTS, BUDGETS
+from mjav.rl.trust import CALLABLE_KEYS, check_class_names
 
 
 class ConfigError(MjavError, ValueError):
@@ -50,18 +51,18 @@ BASE: dict[str, Any] = {
         "num_steps_per_env": 150, "max_iterations": 4000, "save_interval": 50, "log_interval": 1,
         "obs_groups": None, "logger": "tensorboard", "check_for_nan": True,
         "algorithm": {
-            "class_name": "train.storage:SegmentPPO", "share_cnn_encoders": True, "num_learning_epochs": 4, "num_mini_batches": 1,
+            "class_name": "mjav.rl.ppo:SegmentPPO", "share_cnn_encoders": True, "num_learning_epochs": 4, "num_mini_batches": 1,
             "clip_param": 0.1, "gamma": 0.99, "lam": 0.95, "value_loss_coef": 0.5, "entropy_coef": 0.2,
             "learning_rate": 2.5e-4, "max_grad_norm": 0.5, "optimizer": "adam", "use_clipped_value_loss": True,
             "schedule": "fixed", "desired_kl": None,
         },
         "actor": {
-            "class_name": "train.models:MultimodalRecurrentPolicy", "encoder_dim": 512, "rnn_type": "gru",
+            "class_name": "mjav.rl.models:MultimodalRecurrentPolicy", "encoder_dim": 512, "rnn_type": "gru",
             "rnn_hidden_dim": 512, "rnn_num_layers": 1, "depth_max": 10.0, "encoder_precision": "fp32",
             "pointgoal_encoding": "identity",
-            "distribution_cfg": {"class_name": "train.distributions:CategoricalDistribution", "initial_probs": None},
+            "distribution_cfg": {"class_name": "mjav.rl.distributions:CategoricalDistribution", "initial_probs": None},
         },
-        "critic": {"class_name": "train.models:SharedTrunkCritic"},
+        "critic": {"class_name": "mjav.rl.models:SharedTrunkCritic"},
     },
     "optimizer": {"betas": [0.9, 0.999], "eps": 1e-5},
     "constraint": None,
@@ -70,7 +71,47 @@ BASE: dict[str, Any] = {
     "threads": {"act": None, "update": None},
 }
 
-_SHARED_CRITIC = "train.models:SharedTrunkCritic"
+_SHARED_CRITIC = "mjav.rl.models:SharedTrunkCritic"
+
+
+
+#: Class paths of the previous layout, when the library's training code lived in ``train/`` (run folders
+#: written before ``mjav.rl``): ``train.<module>:<name>`` -> the library's module of the same name.
+_OLD_MODULES = {f"train.{m}": f"mjav.rl.{m}" for m in (
+    "checkpoints", "config", "constrained", "distributions", "flops", "interrupt", "models", "recurrence", "runner",
+    "storage", "trust")}
+_OLD_NAMES = {"train.storage:SegmentPPO": "mjav.rl.ppo:SegmentPPO"}  # the algorithm has its own module now
+
+
+def new_class_path(name: str) -> str:
+    """The current class path of ``name`` (an old ``train.<module>:<name>`` path, or ``name`` itself)."""
+    if name in _OLD_NAMES:
+        return _OLD_NAMES[name]
+    module, sep, attr = name.partition(":")
+    return f"{_OLD_MODULES[module]}{sep}{attr}" if module in _OLD_MODULES else name
+
+
+def migrate_class_names(cfg: dict, source: str) -> dict:
+    """Rewrite old-layout class paths in ``cfg`` (in place) to their current names; one notice line if any.
+
+    ``source`` names the config in the notice (a path, or ``--set``). Returns ``cfg``.
+    """
+    renamed: list[tuple[str, str]] = []
+
+    def walk(node: Any) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in CALLABLE_KEYS and isinstance(value, str) and new_class_path(value) != value:
+                    node[key] = new_class_path(value)
+                    renamed.append((value, node[key]))
+                else:
+                    walk(value)
+
+    walk(cfg)
+    if renamed:
+        olds, news = ", ".join(o for o, _ in renamed), ", ".join(n for _, n in renamed)
+        print(f"mjav: {source} uses the old class path(s) {olds}; read as {news}", file=sys.stderr, flush=True)
+    return cfg
 
 
 def merge(base: dict, overlay: dict) -> dict:
@@ -145,7 +186,7 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
         raise ConfigError(f"unknown budget {budget!r}; available: {', '.join(BUDGETS)}")
     cfg = merge(merge(BASE, AGENTS[agent]), BUDGETS[budget])
     cfg["preset"], cfg["budget"] = agent, budget
-    cfg = apply_overrides(cfg, overrides or [])
+    cfg = migrate_class_names(apply_overrides(cfg, overrides or []), "--set")
     cfg = resolve_budget(cfg, explicit_iterations=sets_iterations(overrides or []))
     validate(cfg, allow_any_class)
     return cfg
@@ -226,7 +267,7 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
     """Raise ConfigError for settings that would fail late or, worse, silently learn nothing.
 
     ``class_name`` entries must name callables of mjav, train or rsl_rl unless ``allow_any_class``
-    (``--trust-config``): a config is code (``train.trust``).
+    (``--trust-config``): a config is code (``mjav.rl.trust``).
     """
     unknown = set(cfg) - set(BASE)
     if unknown:
@@ -320,8 +361,28 @@ def load_config(path: str | Path, device: str | None = None, allow_any_class: bo
     cfg = yaml.safe_load(path.read_text())
     if not isinstance(cfg, dict):
         raise ConfigError(f"{path} does not hold a config mapping")
-    cfg = merge(BASE, cfg)
+    cfg = merge(BASE, migrate_class_names(cfg, str(path)))
     if device is not None:
         cfg["device"] = device
     validate(cfg, allow_any_class)
     return cfg
+
+
+def env_factory(cfg: dict, split: str | None = None, episode_stride: int | None = None) -> Any:
+    """The picklable factory (``mjav.envs.vec.SuiteEnvFactory``) of the config's suite task."""
+    from mjav.envs.vec import SuiteEnvFactory
+
+    e = cfg["env"]
+    scenes = tuple(e["scenes"]) if e["scenes"] else None
+    return SuiteEnvFactory(task=e["task"], scenes=scenes, split=split or e["split"], domain=e["domain"],
+                           task_kwargs=dict(e["task_kwargs"] or {}), environment_kwargs=e["environment_kwargs"],
+                           episode_stride=episode_stride)
+
+
+def train_cfg(cfg: dict, obs_keys: list[str]) -> dict:
+    """rsl-rl's train config: the ``runner`` section with observation groups filled in (all keys by default)."""
+    runner = {k: v for k, v in cfg["runner"].items()}
+    if not runner.get("obs_groups"):
+        runner["obs_groups"] = {"actor": list(obs_keys), "critic": list(obs_keys)}
+    runner["run_name"] = cfg.get("preset")
+    return runner

@@ -1,0 +1,136 @@
+"""Training a config into a run folder: the vectorized env, its constraint wrapper, resuming, the loop.
+
+``train(cfg, run_dir)`` is what ``mjav-train`` (``mjav.rl.cli``) runs after parsing. A run directory holds
+``config.yaml`` (the full config), ``model_<k>.pt`` checkpoints and tensorboard logs. Both are written
+atomically; ``resume`` continues the newest checkpoint that loads.
+"""
+from __future__ import annotations
+
+import os
+import random
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mjav.envs.vec import MjavVecEnv
+from mjav.rl.checkpoints import newest_readable, remove_stale_temporaries, set_aside
+from mjav.rl.config import env_factory, resolved_num_envs, save_config, train_cfg
+from mjav.rl.constrained import LagrangianEnergy
+from mjav.rl.flops import with_model_flops
+from mjav.rl.runner import MjavRunner
+
+__all__ = ["env_factory", "make_env", "prepare_scenes", "resume_from", "seed_everything", "train", "train_cfg",
+           "wrap_constraint"]
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python, numpy and torch (the envs are seeded separately, env i with base_seed + i)."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def prepare_scenes(cfg: dict, split: str) -> None:
+    """Bake the acoustics of an audio task's scenes here, once, before the workers start."""
+    from mjav.suite import tasks_tagged
+    from mjav.suite.audio import prepare_task_audio
+
+    e = cfg["env"]
+    if e["domain"] != "apartment" or (e["domain"], e["task"]) not in tasks_tagged("audio"):
+        return
+    from mjav.scenes.catalog import scene_names
+
+    prepare_task_audio(e["scenes"] or scene_names(split), e["task_kwargs"])
+
+
+def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,
+             episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
+    """The config's MjavVecEnv (energy tracked when the config has a constraint); each observation is
+    charged the FLOPs of the config's own actor unless ``env.task_kwargs.encoder_flops`` sets them."""
+    from mjav.suite.navigation_tasks import task_options
+
+    task_options(cfg["env"]["task"], cfg["env"]["task_kwargs"])  # a bad option is refused before any bake
+    prepare_scenes(cfg, split or cfg["env"]["split"])
+    if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
+        cfg = with_model_flops(cfg, split)
+    e = cfg["env"]
+    constraint = cfg.get("constraint")
+    return MjavVecEnv(
+        env_factory(cfg, split, episode_stride), num_envs=num_envs or resolved_num_envs(cfg),
+        num_workers=e["num_workers"], base_seed=cfg["seed"] if base_seed is None else base_seed,
+        device=device or cfg["device"], max_episode_length=e["max_episode_length"], start_method=e["start_method"],
+        step_timeout=e["step_timeout"], track_energy=constraint.get("energy_metric", "energy_depth") if constraint else None,
+        cfg={"task": e["task"], "task_kwargs": e["task_kwargs"], "scenes": e["scenes"], "split": split or e["split"]},
+    )
+
+
+def wrap_constraint(cfg: dict, env: MjavVecEnv) -> Any:
+    """The Lagrangian wrapper when the config has a constraint, else the env itself."""
+    c = cfg.get("constraint")
+    if not c:
+        return env
+    return LagrangianEnergy(env, c["budget_joules"], cfg["runner"]["num_steps_per_env"],
+                            energy_metric=c.get("energy_metric", "energy_depth"), lambda_init=c.get("lambda_init", 0.0),
+                            lambda_lr=c.get("lambda_lr", 0.05), lambda_max=c.get("lambda_max", 10.0))
+
+
+def _note(line: str) -> None:
+    print(f"mjav-train: {line}", file=sys.stderr, flush=True)
+
+
+def resume_from(runner: MjavRunner, resume: str | Path, rank: int = 0) -> Path | None:
+    """Load the newest checkpoint of ``resume`` (a file or run folder) that loads into ``runner``.
+
+    An unreadable newer checkpoint (cut short by an old, non-atomic save or a damaged disk) is named in one
+    line and renamed to ``model_<k>.pt.broken`` (never deleted; the resumed run would overwrite it). No
+    checkpoint at all: training starts at iteration 0 with the folder's config. Returns the file loaded.
+    """
+    found, state, skipped = newest_readable(resume, runner.device)
+    for path, why in skipped:
+        kept = set_aside(path) if rank == 0 else path
+        _note(f"skipped unreadable checkpoint {path.name} ({why}); kept as {kept.name}")
+    if found is None:
+        _note(f"no checkpoint yet in {resume}: starting at iteration 0 with its config.yaml")
+        return None
+    runner.load_state(state, found)
+    _note(f"resuming {found}: continues with iteration {runner.current_learning_iteration}")
+    return found
+
+
+def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
+          initial_weights: dict | None = None) -> MjavRunner:
+    """Train ``cfg`` into ``run_dir`` (continuing ``resume`` if given); returns the finished runner.
+
+    ``initial_weights`` (instead of ``resume``): ``{"actor_state_dict", "critic_state_dict", "iter"}``,
+    e.g. a milestone's committed weights; training continues after iteration ``iter`` with a fresh
+    optimizer (the campaign on a machine without the run folder).
+    """
+    rank = int(os.environ.get("RANK", "0"))
+    seed_everything(cfg["seed"] + rank)
+    run_dir = Path(run_dir)
+    if rank == 0:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if resume is not None:
+            stale = remove_stale_temporaries(run_dir)
+            if stale:
+                _note(f"removed {len(stale)} temporary file(s) of interrupted saves ({stale[0].name}, ...)")
+        save_config(cfg, run_dir / "config.yaml")
+    num_envs = resolved_num_envs(cfg)
+    env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + rank * num_envs))  # distinct envs per rank
+    try:
+        runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
+                            cfg["optimizer"], cfg.get("threads"))
+        if resume is not None:
+            resume_from(runner, resume, rank)
+        elif initial_weights is not None:
+            runner.load_state(initial_weights, "initial weights",
+                              load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True})
+        remaining = cfg["runner"]["max_iterations"] - runner.current_learning_iteration
+        if remaining > 0:
+            runner.learn(remaining)
+    finally:
+        env.close()
+    return runner
