@@ -5,7 +5,7 @@
 
 The motions are the suite's: ``mjav.mjcf.build.build_model`` (its timestep, robot, servos) on an empty
 8 m x 8 m room, driven by ``WheelController`` with the default ``ControllerConfig``, its energy
-integrated over every physics step. The FLOPs are those of the default policy of ``train/models.py``
+integrated over every physics step. The FLOPs are those of the default policy of ``mjav/rl/models.py``
 (depth, spectrogram, pointgoal and the depth gate flag in, four actions out), counted by its own
 ``encoder_flops()``. Nothing else is assumed, so the doc changes when the robot or the model does.
 """
@@ -58,7 +58,7 @@ def motions(controller: ControllerConfig | None = None) -> dict[str, MotionResul
 
 
 def default_policy():
-    """``train/models.py``'s default policy on the gated audio-visual observations (four actions)."""
+    """``mjav/rl/models.py``'s default policy on the gated audio-visual observations (four actions)."""
     import torch
     from tensordict import TensorDict
 
@@ -128,7 +128,7 @@ def generate() -> str:
     lines = [
         "## Encoder FLOPs of the default policy",
         "",
-        "`MultimodalRecurrentPolicy.encoder_flops()` (`train/models.py`) counts its own layers with `count_flops`",
+        "`MultimodalRecurrentPolicy.encoder_flops()` (`mjav/rl/models.py`) counts its own layers with `count_flops`",
         "on batch 1; the trainer and `mjav-eval` pass these counts to the env as the task kwarg `encoder_flops`.",
         f"The default policy ({trunk.encoders['depth'][-2].out_features}-unit encoders, GRU {trunk.hidden_dim}, "
         f"{policy.head.out_features} actions) on the gated audio-visual observations:",

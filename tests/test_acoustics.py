@@ -259,3 +259,18 @@ def test_robust_decay_keeps_smooth_fits_and_replaces_runaway_ones():
     out = robust_decay(tau, pooled, ref, dt)
     np.testing.assert_allclose(out[0], tau[0])  # reliable: kept
     np.testing.assert_allclose(out[1], ref)  # no reliable band: the reference
+
+
+def test_a_bundles_bake_points_are_its_goals_and_lattice_at_source_and_ear_height(monkeypatch):
+    """scene_acoustics bakes at scene_points (one definition) with the bundle's own goals and navgrid."""
+    from mjav.suite import audio
+    from mjav.suite.physics import scene_bundle
+
+    bundle = scene_bundle("room_0")
+    seen = {}
+    monkeypatch.setattr(audio, "bake", lambda scene, src, rec, params, **kw: seen.update(src=src, rec=rec))
+    audio.scene_acoustics(bundle, 0.5)
+    p, z0 = AcousticParams(), bundle.scene.floor_height
+    assert np.array_equal(seen["src"][:, :2], bundle.goals) and np.allclose(seen["src"][:, 2], z0 + p.source_height)
+    assert np.array_equal(seen["rec"][:, :2], bundle.navgrid.sample_points(0.5))
+    assert np.allclose(seen["rec"][:, 2], z0 + p.ear_height) and p.ear_height != p.source_height

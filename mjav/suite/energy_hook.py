@@ -27,7 +27,7 @@ def conv_stack_flops(in_shape: tuple[int, int, int], layers: list[tuple[int, int
 
 def reference_encoder_flops(depth_size: int = 128, hidden: int = 512, sensors: tuple[str, ...] = ("depth", "spectrogram"),
                             vector_dim: int = 3, num_actions: int = 4) -> dict[str, int]:
-    """FLOPs of the default policy (``train/models.py``: SoundSpaces-style encoders, a GRU, an actor head),
+    """FLOPs of the default policy (``mjav/rl/models.py``: SoundSpaces-style encoders, a GRU, an actor head),
     charged when the trainer or evaluator does not pass the counts of the model it runs (scripted policies).
 
     ``sensors`` are the image observations it encodes (512 features each), ``vector_dim`` the width of the
