@@ -8,7 +8,8 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from mjav.rl.config import ConfigError, build_config
-from mjav.rl.models import MultimodalRecurrentPolicy, MultimodalTrunk, SharedTrunkCritic
+from mjav.rl.encoders import MultimodalTrunk
+from mjav.rl.models import MultimodalRecurrentPolicy, SharedTrunkCritic
 from mjav.rl.config import train_cfg
 
 KEYS = ["depth", "spectrogram", "pointgoal", "depth_on"]
@@ -251,7 +252,7 @@ def test_bf16_encoders_give_float32_features_close_to_fp32() -> None:
 
 
 def test_polar_pointgoal_encoding_feeds_distance_and_bearing() -> None:
-    from mjav.rl.models import polar
+    from mjav.rl.encoders import polar
 
     goals = torch.tensor([[3.0, 4.0], [0.0, -2.0], [0.0, 0.0]])
     expected = torch.tensor([[5.0, 0.6, 0.8], [2.0, 0.0, -1.0], [0.0, 1.0, 0.0]])

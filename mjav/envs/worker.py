@@ -74,6 +74,7 @@ def as_chw(value: Any) -> np.ndarray:
 
 
 def observation_specs(env: Any) -> dict:
+    """``{"obs": {key: shape as the policy sees it (as_chw)}, "num_actions": n}`` of a suite env."""
     obs = {k: as_chw(np.zeros(s.shape, np.float32)).shape for k, s in env.observation_spec().items()}
     action = env.action_spec()
     if not hasattr(action, "num_values"):

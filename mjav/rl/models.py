@@ -17,8 +17,7 @@ from rsl_rl.modules.distribution import Distribution
 from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
-from mjav.rl.encoders import (AUDIO_LAYOUT_LARGE, AUDIO_LAYOUT_SMALL, DEPTH_LAYOUT, MultimodalTrunk,  # noqa: F401
-                              conv_stack, polar)
+from mjav.rl.encoders import MultimodalTrunk
 
 
 class _RecurrentModel(nn.Module):

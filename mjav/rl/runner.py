@@ -11,7 +11,6 @@ import io
 from pathlib import Path
 from typing import Any
 
-import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
