@@ -44,7 +44,7 @@ REQUIRED_EPISODE_KEYS = ("success", "spl")
 #: per-episode count suffix -> (rate suffix, denominator key) of the rates that can be pooled
 POOLED_COUNTS = {"_on_count": ("_on_rate", "num_observations"), "_requests": ("_request_rate", "num_steps")}
 
-#: footnote of the tables' rate columns (which one is the seed paper's figure)
+#: footnote of the tables' rate columns (which one is the reference paper's figure)
 RATES_NOTE = ("Rates: per-episode mean / pooled over all steps of all episodes. On-rate: observations read "
               "with depth (the first one included, the one after the final stop not). Requests per action: "
               "the reference paper's \"turn on depth sensor\" rate (0.246 for its learned agent); the paper does "
@@ -205,7 +205,7 @@ def _num(value: float, digits: int = 1) -> str:
 
 
 def table1(reports: Iterable[Report]) -> str:
-    """Seed Table 1 as markdown: Task | Sensor modality | Success | SPL (one row per report)."""
+    """The reference paper's Table 1 as markdown: Task | Sensor modality | Success | SPL (one row per report)."""
     rows = ["| Task | Sensor modality | Success | SPL |", "|---|---|---|---|"]
     for r in reports:
         rows.append(f"| {r.task_label} | {r.sensor_modality} | {_pct(r.metric('success'))} | {_pct(r.metric('spl'))} |")
@@ -218,7 +218,7 @@ TABLE2_HEADER = ("| Task | Agent | Success | SPL | depth on-rate | depth request
 
 
 def table2(reports: Iterable[Report]) -> str:
-    """Seed Table 2 as markdown: Task | Agent | Success | SPL | depth on-rate | depth requests per action |
+    """The reference paper's Table 2 as markdown: Task | Agent | Success | SPL | depth on-rate | depth requests per action |
     energy (J per episode); the rates as "per-episode mean / pooled", explained by a footnote."""
     rows = [TABLE2_HEADER, "|---|---|---|---|---|---|---|"]
     for r in reports:

@@ -5,7 +5,7 @@
 
 Every number comes from running the suite: each (task, agent) pair runs the split's fixed episodes
 (the same episodes for every task) and writes one JSON in ``train/eval.py``'s schema
-(``mjav.results`` documents it), plus ``tables.md`` with both seed tables. The agents are scripted
+(``mjav.results`` documents it), plus ``tables.md`` with both reference paper's tables. The agents are scripted
 (``mjav.policies``), not learned: the greedy oracle reads the map, so its success does not depend
 on the sensors; what the gating changes is the energy. The first audio task bakes the scene's
 acoustics (minutes; cached afterwards).

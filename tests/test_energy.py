@@ -16,7 +16,7 @@ from mjav.energy.profile import PROFILES_DIR
 
 
 def conv_stack(in_ch: int, hw: tuple[int, int], kernels, strides, out: int = 512) -> torch.nn.Sequential:
-    """Conv 32-64-64 (no padding) -> Linear(out): the seed's encoder family."""
+    """Conv 32-64-64 (no padding) -> Linear(out): the reference paper's encoder family."""
     layers, ch, (h, w) = [], in_ch, hw
     for oc, k, s in zip((32, 64, 64), kernels, strides):
         layers += [torch.nn.Conv2d(ch, oc, k, s), torch.nn.ReLU()]

@@ -2,7 +2,7 @@
 
     python -m train.bench --preset scheduled audiopointgoal --num-envs 8 --iterations 3
 
-Runs the real trainer (``MjavRunner`` on ``MjavVecEnv`` workers, the preset's model at the seed's scale
+Runs the real trainer (``MjavRunner`` on ``MjavVecEnv`` workers, the preset's model at the reference paper's scale
 unless overridden) for a warm-up iteration and then ``--iterations`` timed ones. Per frame (one env step
 of one env): ``simulation`` is the wall time of ``env.step`` seen by the trainer (workers stepping, plus
 the pipes and the observation copy), ``acting`` the policy's forward pass, ``learning`` the PPO update,

@@ -19,9 +19,9 @@ from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from mjav.rl.presets import AGENTS, BUDGETS
 from mjav.rl.training import train
 
-TRAIN_DOC = """Headless PPO training of the seed's agents on any ``mjav.suite`` task (rsl-rl 5.x).
+TRAIN_DOC = """Headless PPO training of the reference paper's agents on any ``mjav.suite`` task (rsl-rl 5.x).
 
-    mjav-train --preset audiopointgoal                  # the seed's scale, 8 envs per CPU core
+    mjav-train --preset audiopointgoal                  # the reference paper's scale, 8 envs per CPU core
     mjav-train --preset pointgoal --budget quick --eval 100   # ~10 min on 2 cores, then trained vs random
     mjav-train --preset pointgoal --frames 4M           # a budget in env frames (also 4000000, 2.5M, 500k)
     mjav-train --resume runs/pointgoal/quick_s0         # continue the latest checkpoint to the run's frames

@@ -33,7 +33,7 @@ class ConfigError(MjavError, ValueError):
     """A training configuration that cannot work, with the key at fault named."""
 
 
-#: Seed hyperparameters (SoundSpaces' PPO: clip 0.1, 4 epochs, 1 mini-batch, 150-step rollouts, GRU 512).
+#: The reference paper's hyperparameters (SoundSpaces' PPO: clip 0.1, 4 epochs, 1 mini-batch, 150-step rollouts, GRU 512).
 BASE: dict[str, Any] = {
     "preset": None,
     "budget": None,

@@ -120,7 +120,7 @@ class CategoricalDistribution(Distribution):
         return (old.exp() * (old - new)).sum(dim=-1)
 
     def init_mlp_weights(self, mlp: nn.Module) -> None:
-        """Orthogonal init with a small gain on the last linear layer: near-uniform initial policy (seed's CategoricalNet)."""
+        """Orthogonal init with a small gain on the last linear layer: near-uniform initial policy (SoundSpaces' CategoricalNet)."""
         last = [m for m in mlp.modules() if isinstance(m, nn.Linear)][-1]
         nn.init.orthogonal_(last.weight, gain=self.init_gain)
         nn.init.zeros_(last.bias)

@@ -1,4 +1,4 @@
-"""The trunk of the seed's policy: depth and spectrogram CNNs, the 1-D observations, and the GRU.
+"""The trunk of the reference paper's policy: depth and spectrogram CNNs, the 1-D observations, and the GRU.
 
 Architecture (after SoundSpaces' AudioNavBaselineNet, re-implemented here): a depth CNN and a spectrogram CNN
 (conv 32-64-64, then a 512-unit linear layer each), the 1-D observation groups (pointgoal, the ``depth_on``
@@ -19,7 +19,7 @@ from tensordict import TensorDict
 from mjav.rl.recurrence import gru_with_starts
 from mjav.rl.storage import RolloutSegments
 
-#: Seed CNN layouts: (kernel sizes, strides). Audio uses the small layout for inputs under 30 bins on a side.
+#: The reference paper's CNN layouts: (kernel sizes, strides). Audio uses the small layout for inputs under 30 bins on a side.
 DEPTH_LAYOUT = ((8, 4, 3), (4, 2, 2))
 AUDIO_LAYOUT_SMALL = ((5, 3, 3), (2, 2, 1))
 AUDIO_LAYOUT_LARGE = ((8, 4, 3), (4, 2, 1))

@@ -22,7 +22,7 @@ TABLE_HEADER = ("| Task | Agent | Sensor Modality | Success | SPL | depth on-rat
 
 
 def sensor_modality(obs_keys: list[str]) -> str:
-    """The seed tables' 'Sensor Modality' column from the observation keys."""
+    """The reference paper's tables' 'Sensor Modality' column from the observation keys."""
     parts = []
     if "depth" in obs_keys:
         parts.append("Depth (gated)" if "depth_on" in obs_keys else "Depth")
@@ -116,7 +116,7 @@ def mean_metrics(results: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def table_row(report: dict[str, Any]) -> str:
-    """One markdown row in the seed's Table 1/2 format; the rates as "per-episode mean / pooled"."""
+    """One markdown row in the reference paper's Table 1/2 format; the rates as "per-episode mean / pooled"."""
     m, pooled = report["mean"], report.get("pooled") or pooled_rates(report["episodes"])
 
     def fmt(key: str, scale: float = 1.0, digits: int = 1) -> str:

@@ -4,7 +4,7 @@
 ``finally`` blocks close the env workers and the command exits non-zero with one line.
 ``signals_deferred()`` (around every save) holds a signal that arrives while the checkpoint is being
 written until the save has finished, then delivers it: the save completes (it takes well under a second
-for the seed's 48 MB model) rather than being thrown away. Both only act in the main thread.
+for the reference paper's 48 MB model) rather than being thrown away. Both only act in the main thread.
 """
 from __future__ import annotations
 

@@ -1,10 +1,10 @@
-"""The seed's audio-visual navigation policy as rsl-rl models (resolved by name, no library patch).
+"""The reference paper's audio-visual navigation policy as rsl-rl models (resolved by name, no library patch).
 
 The trunk (encoders + GRU, ``mjav.rl.encoders.MultimodalTrunk``) feeds a linear actor head giving categorical
 logits; a linear critic head gives the value.
 
 rsl-rl 5.x keeps separate actor and critic models. ``SharedTrunkCritic`` is a value head on the actor's trunk,
-as in the seed's shared actor-critic: it is handed the trunk through rsl-rl's ``share_cnn_encoders`` hook
+as in the reference paper's shared actor-critic: it is handed the trunk through rsl-rl's ``share_cnn_encoders`` hook
 (``actor.cnns``) but does not register it, so the optimiser sees each shared weight once; it reuses the
 latent the actor just computed for the same observations instead of stepping the GRU a second time.
 """

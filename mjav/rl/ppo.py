@@ -1,4 +1,4 @@
-"""The PPO algorithms the trainer runs: rsl-rl's PPO plus the seed's Adam settings and thread counts.
+"""The PPO algorithms the trainer runs: rsl-rl's PPO plus the reference paper's Adam settings and thread counts.
 
 ``SegmentPPO`` (the default, ``runner.algorithm.class_name: mjav.rl.ppo:SegmentPPO``) trains on unpadded
 recurrent mini-batches (``mjav.rl.storage.SegmentRolloutStorage``); ``PaddedPPO`` keeps rsl-rl's padded

@@ -1,4 +1,4 @@
-"""Named training presets: the seed's six agents plus a constrained one, and run-size budgets.
+"""Named training presets: the reference paper's six agents plus a constrained one, and run-size budgets.
 
 An agent preset sets the task (and its options); a budget preset sets how big and how long the run
 is, its length in environment ``frames`` (runner.max_iterations is derived from them).
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-#: agent name -> config overlay (seed Tables 1 and 2)
+#: agent name -> config overlay (the reference paper's Tables 1 and 2)
 AGENTS: dict[str, dict[str, Any]] = {
     "pointgoal": {"env": {"task": "pointgoal"}},
     "audiopointgoal_blind": {"env": {"task": "audiopointgoal_blind"}},
@@ -27,7 +27,7 @@ AGENTS: dict[str, dict[str, Any]] = {
 
 #: budget name -> config overlay
 BUDGETS: dict[str, dict[str, Any]] = {
-    # The seed's scale (SoundSpaces' PPO settings): 150-step rollouts, 512-unit encoders and GRU.
+    # The reference paper's scale (SoundSpaces' PPO settings): 150-step rollouts, 512-unit encoders and GRU.
     # 9.6M frames = what 4000 iterations were with 16 envs on 2 cores (on 16 cores the same 4000
     # iterations were 77M frames: budgets are frames now, so every machine trains as long).
     "full": {"frames": 9_600_000, "runner": {"save_interval": 50}},

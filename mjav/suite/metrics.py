@@ -5,7 +5,7 @@ Two rates per gated sensor, with their counts so that evaluations can pool them 
 * ``<name>_on_rate`` = ``<name>_on_count / num_observations``: the share of the observations the
   agent reads that carry the sensor (the episode's first included, the one after a final stop not);
 * ``<name>_request_rate`` = ``<name>_requests / num_steps`` (scheduled tasks): the share of actions
-  that request the sensor, what the seed paper calls the "turn on depth sensor" rate (0.246).
+  that request the sensor, what the reference paper calls the "turn on depth sensor" rate (0.246).
 """
 from __future__ import annotations
 

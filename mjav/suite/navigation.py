@@ -1,7 +1,7 @@
 """Navigation tasks: PointGoal, AudioPointGoal(-Blind, -Sparse, -Scheduled) and AudioGoal.
 
 One Task class covers them all; the suite's factory functions differ only in which sensors exist,
-how the depth gate works and how many actions there are (seed §3.1).
+how the depth gate works and how many actions there are (reference paper §3.1).
 
 Reward (seed eq. 1): ``d_{t-1} - d_t + slack`` with geodesic d, ``+success_reward`` when the agent
 stops within ``success_distance`` of the goal, ``+depth_penalty`` on each step whose action turns
@@ -36,12 +36,12 @@ NUM_MOTIONS = 4
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Reward constants (seed §3.1 values)."""
+    """Reward constants (reference paper §3.1 values)."""
 
     slack: float = -0.01
     success_reward: float = 10.0
     depth_penalty: float = -0.3
-    # seed §3.1 counts success when stop is called within 0.2 m (its reward text says 2 m; we
+    # reference paper §3.1 counts success when stop is called within 0.2 m (its reward text says 2 m; we
     # use one distance for both so reward and metric agree; change it with success_distance=...)
     success_distance: float = 0.2
 

@@ -19,7 +19,7 @@ from mjav.suite.registry import TaggedTasks
 DOMAINS = ("apartment", "scan")
 TASKS = TaggedTasks()
 
-#: task kwargs every task accepts, with defaults (seed §3.1 values); types and ranges in
+#: task kwargs every task accepts, with defaults (reference paper §3.1 values); types and ranges in
 #: :mod:`mjav.suite.options`
 COMMON_DEFAULTS: dict[str, Any] = defaults(COMMON_OPTIONS)
 #: task kwargs of the gated tasks
@@ -130,21 +130,21 @@ def make(domain: str, task_name: str, kw: dict, env_kw: dict) -> Environment:
 
 
 # ---------------------------------------------------------------------- the tasks
-@TASKS.add("depth", "gps", "seed_table_1")
+@TASKS.add("depth", "gps", "reference_table_1")
 def pointgoal(domain: str, kw: dict, env_kw: dict) -> Environment:
-    """PointGoal: depth + GPS/compass (seed Table 1)."""
+    """PointGoal: depth + GPS/compass (reference paper Table 1)."""
     return build_environment(domain, kw, env_kw, name="pointgoal", depth=True, audio=False)
 
 
-@TASKS.add("audio", "gps", "seed_table_1")
+@TASKS.add("audio", "gps", "reference_table_1")
 def audiopointgoal_blind(domain: str, kw: dict, env_kw: dict) -> Environment:
-    """AudioPointGoal-Blind: spectrogram + GPS/compass, no depth rendered at all (seed Table 1)."""
+    """AudioPointGoal-Blind: spectrogram + GPS/compass, no depth rendered at all (reference paper Table 1)."""
     return build_environment(domain, kw, env_kw, name="audiopointgoal_blind", depth=False, audio=True)
 
 
-@TASKS.add("depth", "audio", "gps", "seed_table_1", "seed_table_2")
+@TASKS.add("depth", "audio", "gps", "reference_table_1", "reference_table_2")
 def audiopointgoal(domain: str, kw: dict, env_kw: dict) -> Environment:
-    """AudioPointGoal: depth + spectrogram + GPS/compass (seed Tables 1 and 2)."""
+    """AudioPointGoal: depth + spectrogram + GPS/compass (the reference paper's Tables 1 and 2)."""
     return build_environment(domain, kw, env_kw, name="audiopointgoal", depth=True, audio=True)
 
 
@@ -154,7 +154,7 @@ def audiogoal(domain: str, kw: dict, env_kw: dict) -> Environment:
     return build_environment(domain, kw, env_kw, name="audiogoal", depth=True, audio=True, gps=False)
 
 
-@TASKS.add("depth", "audio", "gps", "gated", "seed_table_2")
+@TASKS.add("depth", "audio", "gps", "gated", "reference_table_2")
 def audiopointgoal_sparse(domain: str, kw: dict, env_kw: dict) -> Environment:
     """AudioPointGoal-Sparse, naive agent: depth only when ``step % depth_period == 0`` (seed T = 2, 5)."""
     kw = {"depth_period": 5, **kw}
@@ -162,13 +162,13 @@ def audiopointgoal_sparse(domain: str, kw: dict, env_kw: dict) -> Environment:
                              gate_mode="periodic")
 
 
-@TASKS.add("depth", "audio", "gps", "gated", "scheduled", "seed_table_2")
+@TASKS.add("depth", "audio", "gps", "gated", "scheduled", "reference_table_2")
 def audiopointgoal_scheduled(domain: str, kw: dict, env_kw: dict) -> Environment:
     """AudioPointGoal-Sparse, learned switch: 8 actions, 4-7 = 0-3 + depth on for the next observation.
 
     Reward as audiopointgoal plus ``depth_penalty`` (-0.3) on each step that turns depth on. The
     first observation of an episode carries depth when ``first_depth_on`` (default True, as the
-    seed's code did implicitly); it counts in the on-rate either way.
+    reference paper's code did implicitly); it counts in the on-rate either way.
     """
     return build_environment(domain, kw, env_kw, name="audiopointgoal_scheduled", depth=True, audio=True,
                              gate_mode="requested", scheduled=True)
