@@ -1,4 +1,4 @@
-"""Evaluation reports: schema checks with clear errors, the Pareto front, the seed tables, the shipped results set."""
+"""Evaluation reports: schema checks with clear errors, the Pareto front, the reference paper's tables, the shipped results set."""
 import json
 from pathlib import Path
 
@@ -118,3 +118,23 @@ def test_shipped_results_are_consistent():
             assert r.metric(key) == pytest.approx(recomputed[key])
         ids = [e["episode_id"] for e in r.episodes]
         assert ids == [e["episode_id"] for e in reports[0].episodes]  # every pair ran the same episodes
+
+
+def test_shipped_results_match_the_current_code():
+    """Rerun the first episodes of one shipped pair: a change that moves the numbers fails here until
+    ``python scripts/regenerate.py --only notebook-results`` is rerun and committed."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_notebook_results",
+                                                  SHIPPED.parent.parent / "scripts" / "make_notebook_results.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    shipped = json.loads((SHIPPED / "pointgoal_stumbling.json").read_text())
+    fresh = script.run("pointgoal_stumbling", shipped["scene"], 3, shipped["split"], 0)
+    for old, new in zip(shipped["episodes"][:3], fresh["episodes"]):
+        assert new["episode_id"] == old["episode_id"]
+        for key in ("success", "spl", "num_steps", "collisions", "path_length", "energy_joules", "energy_motion",
+                    "energy_sensing", "energy_compute"):
+            assert new[key] == pytest.approx(old[key], rel=1e-3, abs=1e-6), (
+                f"{key} of {old['episode_id']} moved from the shipped {old[key]} to {new[key]}: "
+                f"regenerate with python scripts/regenerate.py --only notebook-results")
