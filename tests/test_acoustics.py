@@ -261,6 +261,23 @@ def test_robust_decay_keeps_smooth_fits_and_replaces_runaway_ones():
     np.testing.assert_allclose(out[1], ref)  # no reliable band: the reference
 
 
+def test_reference_decay_replaces_a_band_that_runs_away_from_the_others():
+    """Furnished office_4 (a coarse bake): the all-receiver 4 kHz fit read 4,091 s against 0.5-0.8 s
+    below; a runaway band takes its nearest sane neighbour, sane bands (a dead room's too) are kept."""
+    from mjav.acoustics.tracer import decay_time, reference_decay
+
+    dt, t = 0.005, (np.arange(200) + 0.5) * 0.005
+    taus = np.array([0.05, 0.06, 0.07, 0.08, 0.09, 0.1])
+    energy = np.exp(-t[:, None] / taus[None])[None].repeat(3, 0)  # 3 receivers, 6 bands
+    np.testing.assert_allclose(reference_decay(energy, dt, 0.3), decay_time(energy.sum(0, keepdims=True), dt)[0])
+    energy[:, :, 5] = 0.0
+    energy[:, [10, 40, 90, 140, 190], 5] = [1.0, 0.6, 0.4, 0.3, 0.2]  # a top band of five late rays: a staircase
+    assert decay_time(energy.sum(0, keepdims=True), dt)[0, 5] > 3 * 0.1  # its raw fit runs away
+    ref = reference_decay(energy, dt, 0.3)
+    assert ref[5] == pytest.approx(ref[4]) and ref[4] == pytest.approx(0.09, rel=0.1)
+    assert np.all(reference_decay(np.zeros_like(energy), dt, 0.3) == 0.3)  # nothing recorded: the fallback
+
+
 def test_a_bundles_bake_points_are_its_goals_and_lattice_at_source_and_ear_height(monkeypatch):
     """scene_acoustics bakes at scene_points (one definition) with the bundle's own goals and navgrid."""
     from mjav.suite import audio

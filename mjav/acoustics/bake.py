@@ -34,7 +34,8 @@ log = logging.getLogger(__name__)
 
 #: Bumped whenever the engine's output changes for the same inputs (part of every cache key).
 #: 2: robust band decay fits (tracer.robust_decay), tail onset never before the direct sound's delay.
-ENGINE_VERSION = 2
+#: 3: the all-receiver reference decay is itself checked per band (tracer.reference_decay).
+ENGINE_VERSION = 3
 
 
 class BakeInputError(MjavError, ValueError):

@@ -237,6 +237,33 @@ RELIABLE_SMOOTHNESS = 0.25
 DECAY_BOUND = 3.0
 
 
+def reliable_fits(tau: np.ndarray, histograms: np.ndarray, dt: float) -> np.ndarray:
+    """Which decay fits ``tau`` (R, B) of ``histograms`` (R, T, B) rest on enough effective bins."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        events = histograms.sum(1) ** 2 / (histograms**2).sum(1)
+    return np.isfinite(tau) & (events >= RELIABLE_MIN_EVENTS) & (events >= RELIABLE_SMOOTHNESS * 2 * tau / dt)
+
+
+def reference_decay(energy: np.ndarray, dt: float, fallback_tau: float) -> np.ndarray:
+    """The decay time per band (B,) of all receivers' histograms (R, T, B) together.
+
+    A band whose pooled fit runs away from the others (a furnished room absorbs the top octaves so
+    fast that a coarse bake leaves a step-like curve: furnished office_4's 4 kHz fit read 4,091 s
+    against 0.5-0.8 s in the bands below) takes the time of the nearest band within DECAY_BOUND of
+    the bands' median; no finite fit at all: ``fallback_tau``. (A reliability test on the pooled
+    curve, as for single receivers, would also reject the genuinely short decays of dead rooms.)
+    """
+    tau = decay_time(energy.sum(0, keepdims=True), dt)[0]
+    finite = np.isfinite(tau)
+    if not finite.any():
+        return np.full(tau.shape, fallback_tau)
+    middle = np.median(tau[finite])
+    ok = finite & (tau <= middle * DECAY_BOUND) & (tau >= middle / DECAY_BOUND)
+    good = np.flatnonzero(ok)
+    nearest = good[np.abs(np.arange(len(tau))[:, None] - good[None]).argmin(1)]
+    return np.where(ok, tau, tau[nearest])
+
+
 def robust_decay(tau: np.ndarray, pooled: np.ndarray, reference: np.ndarray, dt: float) -> np.ndarray:
     """Decay times (R, B) with the unreliable fits replaced and all bounded by ``reference`` (B,).
 
@@ -245,9 +272,7 @@ def robust_decay(tau: np.ndarray, pooled: np.ndarray, reference: np.ndarray, dt:
     of the receiver's reliable bands (its room's character, the bands' shape from the reference), or
     the reference if none is reliable; every band is then kept within DECAY_BOUND of the reference.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        events = pooled.sum(1) ** 2 / (pooled**2).sum(1)
-    ok = np.isfinite(tau) & (events >= RELIABLE_MIN_EVENTS) & (events >= RELIABLE_SMOOTHNESS * 2 * tau / dt)
+    ok = reliable_fits(tau, pooled, dt)
     ratio = np.where(ok, tau / reference[None], np.nan)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no reliable band
@@ -272,9 +297,7 @@ def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None,
     t = (np.arange(e.shape[1]) + 0.5) * h.dt
     total = e.sum(1)  # (R, B)
     pooled = e if pool is None else (pool @ e.reshape(len(e), -1)).reshape(e.shape)
-    glob = decay_time(e.sum(0, keepdims=True), h.dt)[0]
-    glob = np.where(np.isfinite(glob), glob, fallback_tau)
-    tau = robust_decay(decay_time(pooled, h.dt), pooled, glob, h.dt)
+    tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(e, h.dt, fallback_tau), h.dt)
     cum = np.cumsum(e.sum(2), axis=1)
     first = np.argmax(cum >= 0.01 * np.maximum(cum[:, -1:], 1e-300), axis=1) * h.dt  # (R,)
     if min_onset is not None:
