@@ -35,7 +35,7 @@ BUDGETS: dict[str, dict[str, Any]] = {
     # and an easier curriculum (goals within 4 m geodesic, success within 0.5 m = one forward step);
     # its evaluation uses the same settings for the trained and the random policy. 32 envs x 32-step
     # rollouts in 4 mini-batches (16 gradient steps per 1024 frames) and the polar GPS encoding took
-    # held-out success from 0-6% (4 envs, 1 mini-batch, raw GPS) to 9-62% over five seeds
+    # held-out success from 0-6% (4 envs, 1 mini-batch, raw GPS) to 9-62% over five seeds (38-66% on the furnished room_0)
     # (docs/results/quick_pointgoal).
     "quick": {
         "env": {"scenes": ["room_0"], "num_envs": 32, "num_workers": 2,

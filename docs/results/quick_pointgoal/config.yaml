@@ -1,5 +1,6 @@
 preset: pointgoal
 budget: quick
+frames: 133120
 seed: 0
 device: cpu
 env:
@@ -16,7 +17,7 @@ env:
   num_envs: 32
   num_workers: 2
   start_method: null
-  step_timeout: 300.0
+  step_timeout: null
   max_episode_length: 500
 runner:
   num_steps_per_env: 32
@@ -27,7 +28,7 @@ runner:
   logger: tensorboard
   check_for_nan: true
   algorithm:
-    class_name: train.storage:SegmentPPO
+    class_name: mjav.rl.ppo:SegmentPPO
     share_cnn_encoders: true
     num_learning_epochs: 4
     num_mini_batches: 4
@@ -43,7 +44,7 @@ runner:
     schedule: fixed
     desired_kl: null
   actor:
-    class_name: train.models:MultimodalRecurrentPolicy
+    class_name: mjav.rl.models:MultimodalRecurrentPolicy
     encoder_dim: 128
     rnn_type: gru
     rnn_hidden_dim: 128
@@ -52,10 +53,10 @@ runner:
     encoder_precision: fp32
     pointgoal_encoding: polar
     distribution_cfg:
-      class_name: train.distributions:CategoricalDistribution
+      class_name: mjav.rl.distributions:CategoricalDistribution
       initial_probs: null
   critic:
-    class_name: train.models:SharedTrunkCritic
+    class_name: mjav.rl.models:SharedTrunkCritic
 optimizer:
   betas:
   - 0.9
