@@ -12,7 +12,7 @@ on the 0.5 m navigable lattice of the same room, baked with the default paramete
   spectrogram is below 2% of its mean value.
 
 Runs against whatever mjav is on the path, so the same script measures the old generator:
-    PYTHONPATH=/work/main MJAV_CACHE=/tmp/old python scripts/measure_binaural_cues.py --scenes room_0
+    PYTHONPATH=/tmp/v1 MJAV_CACHE=/tmp/old python scripts/measure_binaural_cues.py --scenes room_0
 Prints one JSON line per scene.
 """
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Runs against whatever mjav is on the path, so old and new generators are compared by running it
 twice, alternately, on the same machine (the host is shared: quote medians and ratios per run):
-    PYTHONPATH=/work/main MJAV_CACHE=/tmp/old python scripts/measure_scene_costs.py --scenes room_0
+    PYTHONPATH=/tmp/v1 MJAV_CACHE=/tmp/old python scripts/measure_scene_costs.py --scenes room_0
 Prints one JSON line per scene. Depth: a DepthSensor at 128 x 128 rendering the robot's camera at
 ``--poses`` episode starts, ``--frames`` frames each after one warm-up frame; the per-frame median.
 """
