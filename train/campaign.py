@@ -25,17 +25,16 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import shutil
 import time
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from mjav.cache import atomic_file
+from mjav.cache import atomic_file, atomic_write_bytes
 from mjav.paths import cache_dir
 from mjav.rl.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
-from train.reference_tables import read_curve
+from train.reference_tables import read_curve, read_report
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -78,18 +77,11 @@ class Campaign:
 
     def constrained_budget(self) -> float:
         """The scheduled agent's measured depth energy per test episode (joules), so the two compare."""
-        report = self._report(self.out_dir("scheduled") / "eval_test.json")
+        report = read_report(self.out_dir("scheduled") / "eval_test.json")
         if report is None:
             raise ConfigError("the constrained agent's budget is the scheduled agent's depth energy: "
                               "train and evaluate 'scheduled' first")
         return round(float(report["mean"]["energy_depth"]), 3)
-
-    @staticmethod
-    def _report(path: Path) -> dict | None:
-        try:
-            return json.loads(path.read_text())
-        except (OSError, ValueError):
-            return None
 
     def _newest(self, agent: str) -> tuple[Path | None, dict | None]:
         """The newest checkpoint of the agent's run that reads, and its contents (None, None without one)."""
@@ -107,7 +99,7 @@ class Campaign:
 
     def evaluated_frames(self, agent: str) -> int:
         """Frames of the agent's shipped test evaluation (0 without one)."""
-        report = self._report(self.out_dir(agent) / "eval_test.json")
+        report = read_report(self.out_dir(agent) / "eval_test.json")
         return int(report.get("frames", 0)) if report else 0
 
     # ------------------------------------------------------------------ steps
@@ -193,8 +185,7 @@ class Campaign:
         report["agent"] = agent
         ckpt = self._checkpoint(agent)
         export_weights(ckpt, out, frames)
-        shutil.copyfile(ckpt.parent / "config.yaml", out / "config.yaml.tmp")
-        (out / "config.yaml.tmp").replace(out / "config.yaml")
+        atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
         report["checkpoint"] = "policy.pt"
         with atomic_file(out / "eval_test.json") as tmp:
             Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
@@ -221,7 +212,7 @@ class Campaign:
         out.mkdir(parents=True, exist_ok=True)
         for name in ("oracle", "random"):
             path = out / f"{name}.json"
-            if self._report(path) is not None:
+            if read_report(path) is not None:
                 continue
             report = evaluate_baseline(name, self.config("audiopointgoal"), self.test_episodes)
             with atomic_file(path) as tmp:

@@ -32,7 +32,8 @@ TABLE1 = ("pointgoal", "audiopointgoal_blind", "audiopointgoal")
 TABLE2 = ("audiopointgoal", "sparse_t2", "sparse_t5", "scheduled", "constrained")
 
 
-def _load(path: Path) -> dict | None:
+def read_report(path: Path) -> dict | None:
+    """The JSON report at ``path``, or None when it is missing or unreadable (not written yet)."""
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -69,7 +70,7 @@ def _rates(report: dict) -> tuple[str, str]:
 def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
     """The results folder's README (see the module docstring)."""
     results_dir = Path(results_dir)
-    reports = {a: _load(results_dir / a / "eval_test.json") for a in agents}
+    reports = {a: read_report(results_dir / a / "eval_test.json") for a in agents}
     done = {a: r for a, r in reports.items() if r is not None}
     lines = ["# Reference campaign: the reference paper's Tables 1 and 2 on mjav's held-out scenes", "",
              "Made by `python -m train.campaign` (see `train/campaign.py`); each agent's folder holds its test "
@@ -108,7 +109,7 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
         lines.append(f"| {label} | {cells} | {_ref(s)} | {_ref(spl)} | {_ref(rate)} |")
     lines += ["", "## Bounds on the same test episodes", "", "| policy | Success | SPL | energy J |", "|---|---|---|---|"]
     for name in ("oracle", "random"):
-        r = _load(results_dir / "baselines" / f"{name}.json")
+        r = read_report(results_dir / "baselines" / f"{name}.json")
         if r is not None:
             lines.append(f"| {r['agent']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {_mean(r, 'energy_joules')} |")
     if plot_curves(results_dir, agents):
