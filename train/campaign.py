@@ -39,8 +39,11 @@ from train.reference_tables import read_curve, read_report
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
 #: the protocol, the same for every agent: 16 envs on any machine (so frames per iteration do not
-#: depend on the core count), 150-step rollouts, save every 25 iterations (60k frames)
-PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10"]
+#: depend on the core count), 150-step rollouts, save every 25 iterations (60k frames), and the CNN
+#: encoders in bf16 where this machine times them faster (``auto``, mjav.rl.precision: the weights stay
+#: fp32, so a run continues on a machine without AMX in fp32)
+PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10",
+            "runner.actor.encoder_precision=auto"]
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"

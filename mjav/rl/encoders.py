@@ -16,6 +16,7 @@ import torch.nn as nn
 from rsl_rl.modules import RNN, HiddenState
 from tensordict import TensorDict
 
+from mjav.rl.precision import PRECISIONS, resolve_encoder_precision
 from mjav.rl.recurrence import gru_with_starts
 from mjav.rl.storage import RolloutSegments
 
@@ -98,15 +99,17 @@ class MultimodalTrunk(nn.Module):
 
         ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
         float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
-        encoders' forward + backward ran 1.5x (spectrogram) and 1.8x (128^2 depth) faster.
+        encoders' forward + backward ran 1.5x (spectrogram) and 1.8x (128^2 depth) faster;
+        ``"auto"`` picks bf16 only where it times faster on this machine (:mod:`mjav.rl.precision`).
         """
         super().__init__()
-        if encoder_precision not in ("fp32", "bf16"):
-            raise ValueError(f"encoder_precision must be 'fp32' or 'bf16', got {encoder_precision!r}")
+        if encoder_precision not in PRECISIONS:
+            raise ValueError(f"encoder_precision must be one of {', '.join(map(repr, PRECISIONS))}, "
+                             f"got {encoder_precision!r}")
         if pointgoal_encoding not in ("identity", "polar"):
             raise ValueError(f"pointgoal_encoding must be 'identity' or 'polar', got {pointgoal_encoding!r}")
         self.polar_key = pointgoal_key if pointgoal_encoding == "polar" else None
-        self.bf16 = encoder_precision == "bf16"
+        self.bf16 = False  # set below, once the encoders exist (``auto`` times them)
         self.groups = list(groups)
         self.depth_key, self.gate_key, self.depth_scale = depth_key, gate_key, 1.0 / depth_max
         self.image_keys: list[str] = []
@@ -135,6 +138,9 @@ class MultimodalTrunk(nn.Module):
             self.image_keys.append(key)
             self.image_shapes[key] = shape
             feature_dim += encoder_dim
+        self.encoder_precision = resolve_encoder_precision(
+            encoder_precision, {k: self.encoders[k] for k in self.image_keys}, self.image_shapes)
+        self.bf16 = self.encoder_precision == "bf16"
         self.gated = depth_key in self.image_keys and gate_key in obs.keys()
         self.no_depth = nn.Parameter(torch.zeros(encoder_dim)) if self.gated else None
         self.feature_dim = feature_dim
