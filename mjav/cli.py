@@ -21,16 +21,22 @@ def eval_main(argv: list[str] | None = None) -> int:
 
 
 def bake_main(argv: list[str] | None = None) -> None:
-    """``mjav-bake --scene NAME [--spacing 0.5] [--workers 2]``: bake ahead of training."""
+    """``mjav-bake --scene NAME [--spacing 0.5] [--workers 2]``: bake ahead of training.
+
+    The scenes are the domain's (``--domain``, a scene source of ``mjav.scenes.sources``): ``--scene``
+    names them, else ``--split`` lists them; each is baked at the points the audio sensor bakes it at
+    (``mjav.acoustics.points.scene_acoustics`` of its scene bundle), so training reads the same cache file.
+    """
     import argparse
     import logging
     import time
     from pathlib import Path
 
-    from mjav.acoustics.bake import bake, scene_points
-
     ap = argparse.ArgumentParser(description="Bake scene acoustics (direct, image sources, late tail) into the cache.")
-    ap.add_argument("--scene", required=True, nargs="+", help="catalog scene name(s) or scene folder(s)")
+    ap.add_argument("--domain", default="apartment", help="scene source (default apartment: the catalog)")
+    ap.add_argument("--scene", nargs="+", help="catalog scene name(s) or scene folder(s)")
+    ap.add_argument("--split", choices=("train", "val", "test"), help="without --scene: every scene of this split")
+    ap.add_argument("--path", help="the mesh file of the 'scan' domain")
     ap.add_argument("--spacing", type=float, default=0.5, help="receiver lattice spacing in metres")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     ap.add_argument("--spectrograms", action="store_true",
@@ -41,25 +47,33 @@ def bake_main(argv: list[str] | None = None) -> None:
     ap.add_argument("--head", default="spherical", help="head model of the tables: spherical, kemar or none")
     ap.add_argument("--audio-seed", type=int, default=0, help="tail-noise seed of the tables (task audio_seed)")
     args = ap.parse_args(argv)
+    if args.scene is None and args.split is None and args.path is None:
+        ap.error("name the scenes: --scene NAME [NAME ...], or --split train|val|test, or --domain scan --path MESH")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from mjav.scenes.catalog import load_scene
+    from mjav.scenes.sources import SceneSourceError, scene_refs
 
+    try:
+        refs = scene_refs(args.domain, {"scene": args.scene, "split": args.split or "train", "path": args.path})
+    except SceneSourceError as e:
+        ap.error(str(e))  # one line, exit status 2
     if args.spectrograms:
         from mjav.suite.audio import prepare_audio
 
-        for name in args.scene:
+        for ref in refs:
             for sound in args.sound:
                 t0 = time.perf_counter()
                 table = {"sound": sound, "head": args.head, "heading_bin_deg": args.heading_bin, "seed": args.audio_seed}
-                (tab,) = prepare_audio([name], spacing=args.spacing, table=table, num_workers=args.workers)
-                print(f"{name} / {sound}: spectrogram table {tab.data.shape} in {time.perf_counter() - t0:.1f} s, "
-                      f"{tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
+                (tab,) = prepare_audio([ref], spacing=args.spacing, table=table, num_workers=args.workers)
+                print(f"{getattr(ref, 'name', ref)} / {sound}: spectrogram table {tab.data.shape} in "
+                      f"{time.perf_counter() - t0:.1f} s, {tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
         return
-    for name in args.scene:
-        scene = load_scene(name)
-        src, rec = scene_points(scene, args.spacing)
+    from mjav.acoustics.points import scene_acoustics
+    from mjav.suite.physics import scene_bundle
+
+    for ref in refs:
+        bundle = scene_bundle(ref)  # the task's default grid and 48 goal candidates, as the sensor's bundle
         t0 = time.perf_counter()
-        result = bake(scene, src, rec, num_workers=args.workers)
+        result = scene_acoustics(bundle, args.spacing, num_workers=args.workers)
         size = Path(result.path).stat().st_size / 2**20
-        print(f"{scene.name}: {len(src)} sources x {len(rec)} receivers, {time.perf_counter() - t0:.1f} s, "
-              f"{size:.1f} MiB at {result.path}")
+        print(f"{bundle.scene.name}: {result.num_sources} sources x {result.num_receivers} receivers, "
+              f"{time.perf_counter() - t0:.1f} s, {size:.1f} MiB at {result.path}")

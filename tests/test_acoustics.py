@@ -209,7 +209,7 @@ def test_blocked_pairs_of_every_catalog_scene_have_plausible_decay_times():
     source and a few receivers of a coarse lattice (a cheap bake): every band RT60 of a blocked pair,
     the baked tail's and the T30 measured on its energy response, stays within 0.1 - 4 s. (T30 is NaN
     where one early reflection takes the Schroeder curve past -35 dB at once: no decay to measure.)"""
-    from mjav.acoustics.bake import scene_points
+    from mjav.acoustics.points import scene_points
     from mjav.scenes.catalog import load_scene, scene_names
 
     params = AcousticParams(search_rays=500, tail_rays=1000)
@@ -280,12 +280,13 @@ def test_reference_decay_replaces_a_band_that_runs_away_from_the_others():
 
 def test_a_bundles_bake_points_are_its_goals_and_lattice_at_source_and_ear_height(monkeypatch):
     """scene_acoustics bakes at scene_points (one definition) with the bundle's own goals and navgrid."""
+    from mjav.acoustics import points
     from mjav.suite import audio
     from mjav.suite.physics import scene_bundle
 
     bundle = scene_bundle("room_0")
     seen = {}
-    monkeypatch.setattr(audio, "bake", lambda scene, src, rec, params, **kw: seen.update(src=src, rec=rec))
+    monkeypatch.setattr(points, "bake", lambda scene, src, rec, params, **kw: seen.update(src=src, rec=rec))
     audio.scene_acoustics(bundle, 0.5)
     p, z0 = AcousticParams(), bundle.scene.floor_height
     assert np.array_equal(seen["src"][:, :2], bundle.goals) and np.allclose(seen["src"][:, 2], z0 + p.source_height)

@@ -29,3 +29,26 @@ def test_the_checks_can_fail(tmp_path: Path) -> None:
     assert graph["mjav.a"] == {"mjav.b"} and graph["mjav.b"] == {"mjav.a", "train.ppo"}
     assert import_graph.cycles(graph) == [["mjav.a", "mjav.b"]]
     assert import_graph.layering_faults(graph) == [("mjav.b", "train.ppo")]
+
+
+#: what mjav.acoustics may import: itself, the scenes, and the package's base modules (no sensor, suite, rl)
+ACOUSTICS_MAY_IMPORT = ("mjav.acoustics", "mjav.scenes", "mjav.cache", "mjav.errors", "mjav.parallel", "mjav.paths")
+
+
+def _above_acoustics(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    return sorted((src, dst) for src, dsts in graph.items() if src.split(".")[:2] == ["mjav", "acoustics"]
+                  for dst in dsts if not any(dst == m or dst.startswith(m + ".") for m in ACOUSTICS_MAY_IMPORT))
+
+
+def test_the_acoustics_import_only_scenes_level_modules() -> None:
+    """mjav.acoustics.validate imported the binaural sensor (mjav.sensors.audio, .head): it is now
+    scripts/validate_acoustics.py; the bake points need only the scenes' navgrid and goal candidates."""
+    graph = import_graph.module_graph()
+    assert "mjav.acoustics.points" in graph and "mjav.acoustics.bake" in graph
+    assert _above_acoustics(graph) == []
+
+
+def test_the_acoustics_check_can_fail() -> None:
+    graph = {"mjav.acoustics.bake": {"mjav.scenes.navgrid", "mjav.cache"}, "mjav.acoustics.x": {"mjav.sensors.audio"},
+             "mjav.acousticsy": {"mjav.suite"}}
+    assert _above_acoustics(graph) == [("mjav.acoustics.x", "mjav.sensors.audio")]

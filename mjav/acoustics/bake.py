@@ -6,8 +6,9 @@ depends on (scene content, material table, positions, engine version, parameters
 atomically, and rebuilt with a warning if it fails its checksum. Every source has its own seeded
 generator, so the result does not depend on the number of workers.
 
-Command line: ``mjav-bake --scene NAME [--spacing 0.5]`` (``mjav.cli.bake_main``: it also bakes the
-suite's spectrogram tables, so it lives above ``mjav.suite``).
+The points a scene is baked at (its goal candidates and navgrid lattice) and a scene's bake are
+``mjav.acoustics.points``; command line: ``mjav-bake --scene NAME [--spacing 0.5]`` (``mjav.cli.bake_main``:
+it also bakes the suite's spectrogram tables, so it lives above ``mjav.suite``).
 """
 from __future__ import annotations
 
@@ -182,24 +183,3 @@ def _assemble(results: list[dict], src, rec, params: AcousticParams, table: Mate
         "meta": np.array(json.dumps(meta)),
     }
 
-
-# ------------------------------------------ the points a scene is baked at (mjav-bake: mjav.cli.bake_main)
-def scene_points(scene: Scene, spacing: float = 0.5, params: AcousticParams | None = None, *,
-                 grid=None, goals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Sources and receivers of a scene: the episode goal candidates and the navgrid lattice.
-
-    The only place that knows about navigation grids and episodes: source ``i`` is goal candidate
-    ``i`` (``Episode.goal_index``); receivers are the navigable lattice at ``spacing``. Sources sit
-    at ``source_height`` and receivers (ears) at ``ear_height`` above the floor. ``grid`` and
-    ``goals`` (a scene bundle's ``navgrid`` and ``goals``) are built from ``scene`` when not given.
-    """
-    from mjav.scenes.episodes import goal_candidates
-    from mjav.scenes.navgrid import NavGrid
-
-    params = params or AcousticParams()
-    grid = NavGrid.build(scene) if grid is None else grid
-    rec_xy = grid.sample_points(spacing)
-    src_xy = goal_candidates(grid) if goals is None else goals
-    z0 = scene.floor_height
-    return (np.c_[src_xy, np.full(len(src_xy), z0 + params.source_height)],
-            np.c_[rec_xy, np.full(len(rec_xy), z0 + params.ear_height)])

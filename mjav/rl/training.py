@@ -34,16 +34,21 @@ def seed_everything(seed: int) -> None:
 
 
 def prepare_scenes(cfg: dict, split: str) -> None:
-    """Bake the acoustics of an audio task's scenes here, once, before the workers start."""
+    """Bake the acoustics of an audio task's scenes here, once, before the workers start: the scenes its
+    domain's source lists for the options the env workers pass (``mjav.scenes.sources.scene_refs``)."""
+    from mjav.scenes.sources import scene_refs
     from mjav.suite import tasks_tagged
     from mjav.suite.audio import prepare_task_audio
+    from mjav.suite.navigation_tasks import task_options
 
     e = cfg["env"]
-    if e["domain"] != "apartment" or (e["domain"], e["task"]) not in tasks_tagged("audio"):
+    if (e["domain"], e["task"]) not in tasks_tagged("audio"):
         return
-    from mjav.scenes.catalog import scene_names
-
-    prepare_task_audio(e["scenes"] or scene_names(split), e["task_kwargs"])
+    # the options as the env workers' tasks see them (mjav.envs.worker.SuiteEnvFactory, then the defaults)
+    options = {**task_options(e["task"], e["task_kwargs"]), "split": split}
+    if e["scenes"]:
+        options["scene"] = list(e["scenes"])
+    prepare_task_audio(scene_refs(e["domain"], options), e["task_kwargs"])
 
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,

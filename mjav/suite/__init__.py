@@ -7,8 +7,11 @@
         ts = env.step(1)
     print(env.metrics())
 
-Domains: ``"apartment"`` (the procedural Replica-like catalog) and ``"scan"`` (an imported mesh;
-``task_kwargs["path"]``). ``ALL_TASKS`` lists (domain, task) pairs; ``TAGS`` the tag names.
+Domains are the scene sources of :mod:`mjav.scenes.sources`: ``"apartment"`` (the procedural
+Replica-like catalog) and ``"scan"`` (an imported mesh; ``task_kwargs["path"]``), and any source
+registered there (``register_source(name, fn)``). ``ALL_TASKS`` lists the built-in domains' (domain,
+task) pairs (the Gymnasium ids come from it); ``tasks_tagged`` reads the registry live; ``TAGS`` the
+tag names.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from typing import Any
 
 import dm_env
 
+from mjav.scenes.sources import get_source
 from mjav.suite import navigation_tasks
 from mjav.suite.navigation_tasks import DOMAINS, TASKS
 
@@ -34,13 +38,12 @@ def load(domain_name: str, task_name: str, task_kwargs: dict[str, Any] | None = 
     """Build the environment of ``task_name`` in ``domain_name``.
 
     Args:
-      domain_name: ``"apartment"`` or ``"scan"``.
+      domain_name: a registered scene source: ``"apartment"``, ``"scan"`` or one of ``register_source``.
       task_name: one of ``TASKS`` (e.g. ``"pointgoal"``, ``"audiopointgoal_sparse"``).
       task_kwargs: scene, split, seed and the task's constants (see ``navigation_tasks``).
       environment_kwargs: options of the physics (e.g. ``controller``, ``build`` configs).
     """
-    if domain_name not in DOMAINS:
-        raise ValueError(f"unknown domain {domain_name!r}; available: {sorted(DOMAINS)}")
+    get_source(domain_name)  # SceneSourceError (a ValueError) listing the known domains
     if task_name not in TASKS:
         raise ValueError(f"unknown task {task_name!r}; available: {sorted(TASKS)}")
     return navigation_tasks.make(domain_name, task_name, dict(task_kwargs or {}), dict(environment_kwargs or {}))

@@ -12,17 +12,9 @@ from typing import Callable
 import dm_env
 import numpy as np
 
-from mjav.acoustics.bake import AcousticParams, bake, scene_points
+from mjav.acoustics.points import scene_acoustics
 from mjav.sensors.audio import BinauralAudio
 from mjav.suite.options import COMMON_OPTIONS, defaults
-
-def scene_acoustics(bundle, spacing: float = 0.5, params: AcousticParams | None = None, progress: bool = True):
-    """The (cached) acoustic bake of a scene bundle: goal candidates x receiver lattice."""
-    params = params or AcousticParams()
-    sources, ears = scene_points(bundle.scene, spacing, params, grid=bundle.navgrid, goals=bundle.goals)
-    # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
-    # or an unguarded script bakes in parallel too
-    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=2)
 
 
 #: spectrogram_table options: use a baked table if there is one, bake it when missing, never use one

@@ -7,6 +7,7 @@ from mjav.mjcf.build import BuildConfig
 from mjav.robot.controller import ControllerConfig
 from mjav.scenes.episode_sets import split_seed
 from mjav.scenes.episodes import EpisodeParams
+from mjav.scenes.sources import SOURCES, scene_refs
 from mjav.sensors.depth import DepthNoise, DepthSensor
 from mjav.sensors.gate import SensorGate
 from mjav.suite.base import Environment
@@ -16,7 +17,8 @@ from mjav.suite.physics import NavPhysics, scene_bundle
 from mjav.suite.options import COMMON_OPTIONS, GATED_OPTIONS, defaults, validate_options
 from mjav.suite.registry import TaggedTasks
 
-DOMAINS = ("apartment", "scan")
+#: the registered domains (a live view of :data:`mjav.scenes.sources.SOURCES`: a new source appears at once)
+DOMAINS = SOURCES.keys()
 TASKS = TaggedTasks()
 
 #: task kwargs every task accepts, with defaults (reference paper §3.1 values); types and ranges in
@@ -43,18 +45,8 @@ def _audio_factory(kw: dict) -> Callable:
 
 
 def _scene_refs(domain: str, kw: dict) -> list:
-    if domain == "scan":
-        if kw.get("path") is None:
-            raise ValueError("the 'scan' domain needs task_kwargs['path'] (a mesh file trimesh can read)")
-        from mjav.scenes.scan import import_scan
-
-        return [import_scan(kw["path"], up_axis=kw["up_axis"], scale=kw["scale"])]
-    if kw["scene"] is not None:
-        scenes = kw["scene"] if isinstance(kw["scene"], (list, tuple)) else [kw["scene"]]
-        return list(scenes)
-    from mjav.scenes.catalog import scene_names
-
-    return scene_names(kw["split"])
+    """The domain's scene references for the (checked) task options: the scene-source registry's answer."""
+    return scene_refs(domain, kw)
 
 
 def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: bool, audio: bool,

@@ -1,22 +1,28 @@
 """Validation and benchmark numbers for docs/acoustics.md.
 
-    python -m mjav.acoustics.validate            # shoebox vs theory and pyroomacoustics, head cues, audio cost
-    python -m mjav.acoustics.validate --bake apartment_0 --spacing 0.36   # + a full bake, timed
+    python scripts/validate_acoustics.py            # shoebox vs theory and pyroomacoustics, head cues, audio cost
+    python scripts/validate_acoustics.py --bake apartment_0 --spacing 0.36   # + a full bake, timed
 
-Needs pyroomacoustics (a test dependency) for the reference room.
+Needs pyroomacoustics (a test dependency) for the reference room. A script, not part of ``mjav.acoustics``:
+it also renders with the binaural sensor (``mjav.sensors``), a layer above the acoustics.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from mjav.acoustics.bake import AcousticParams, bake, scene_points
-from mjav.acoustics.materials import DEFAULT_TABLE, MaterialTable, air_energy_coefficient
-from mjav.acoustics.rooms import shoebox
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
+
+from mjav.acoustics.bake import AcousticParams, bake  # noqa: E402
+from mjav.acoustics.materials import DEFAULT_TABLE, MaterialTable, air_energy_coefficient  # noqa: E402
+from mjav.acoustics.points import scene_points  # noqa: E402
+from mjav.acoustics.rooms import shoebox  # noqa: E402
 
 FS, C = 16000, 343.0
 
