@@ -6,6 +6,10 @@ python scripts/measure_scene_costs.py``, and ``--old-scenes /tmp/old/scenes``); 
 rendered by this tree's MJCF build and depth sensor, which for scenes under the visual triangle
 budget is the old pipeline exactly. Per scene: the same 4 episode starts for each version (a
 seeded sampler on each version's own navgrid), alternately, ``--rounds`` times 5 frames; medians.
+``old`` and ``new`` draw the model's own per-colour geoms (``DepthSensor(merged=False)``, the
+pipeline before the merged depth copy); ``merged`` is the new scene with today's default sensor
+(one mesh), ``--tile-size`` adds a tiled copy with frustum culling. ``--max-visual-triangles``
+rebuilds the new scenes with another triangle budget (how far the budget could go within 2x).
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ import numpy as np
 
 
 def main() -> None:
+    from mjav.mjcf.build import BuildConfig
     from mjav.scenes.catalog import CATALOG
     from mjav.scenes.scene import Scene
     from mjav.sensors.depth import DepthSensor
@@ -28,16 +33,26 @@ def main() -> None:
     ap.add_argument("--old-scenes", required=True, help="folder of the old generator's scene folders")
     ap.add_argument("--scenes", nargs="+", default=None)
     ap.add_argument("--rounds", type=int, default=8)
+    ap.add_argument("--tile-size", type=float, default=0.0, help="also time a tiled, culled copy (m; 0: no)")
+    ap.add_argument("--max-visual-triangles", type=int, default=None, help="the new scenes' budget")
     args = ap.parse_args()
-    ratios = []
+    new_build = BuildConfig() if args.max_visual_triangles is None else BuildConfig(
+        max_visual_triangles=args.max_visual_triangles)
+    variants = [("old", "old", {"merged": False}), ("new", "new", {"merged": False}), ("merged", "new", {})]
+    if args.tile_size > 0:
+        variants.append(("tiled", "new", {"tile_size": args.tile_size}))
+    ratios = {tag: [] for tag, *_ in variants[1:]}
     for name in args.scenes or list(CATALOG):
-        setups = {}
-        for tag, ref in (("old", Scene.load(Path(args.old_scenes) / name)), ("new", name)):
+        built, setups = {}, {}
+        for version, ref, build in (("old", Scene.load(Path(args.old_scenes) / name), BuildConfig()),
+                                    ("new", name, new_build)):
             bundle = scene_bundle(ref)
-            physics = NavPhysics(bundle)
+            built[version] = (NavPhysics(bundle, build), bundle)
+        for tag, version, kwargs in variants:
+            physics, bundle = built[version]
             rng = np.random.default_rng(0)
-            setups[tag] = (physics, DepthSensor(physics.model, 128, 128), [bundle.sampler.sample(rng) for _ in range(4)],
-                           int(physics.model.mesh_facenum.sum()), [])
+            setups[tag] = (physics, DepthSensor(physics.model, 128, 128, **kwargs),
+                           [bundle.sampler.sample(rng) for _ in range(4)], int(physics.model.mesh_facenum.sum()), [])
         for _ in range(args.rounds):
             for physics, sensor, eps, _, times in setups.values():
                 for ep in eps:
@@ -47,13 +62,17 @@ def main() -> None:
                     for _ in range(5):
                         sensor.observe(physics)
                     times.append((time.perf_counter() - t) / 5)
-        old, new = (1e3 * float(np.median(setups[k][4])) for k in ("old", "new"))
-        ratios.append(new / old)
-        print(json.dumps({"scene": name, "old_ms": round(old, 3), "new_ms": round(new, 3), "ratio": round(new / old, 2),
-                          "old_rendered_triangles": setups["old"][3], "new_rendered_triangles": setups["new"][3]}), flush=True)
+        ms = {tag: 1e3 * float(np.median(setup[4])) for tag, setup in setups.items()}
+        row = {"scene": name, **{f"{tag}_ms": round(v, 3) for tag, v in ms.items()}}
+        for tag in ratios:
+            ratios[tag].append(ms[tag] / ms["old"])
+            row[f"{tag}_ratio"] = round(ms[tag] / ms["old"], 2)
+        row.update(old_rendered_triangles=setups["old"][3], new_rendered_triangles=setups["new"][3])
+        print(json.dumps(row), flush=True)
         for _, sensor, *_ in setups.values():
             sensor.close()
-    print(json.dumps({"median_ratio": round(float(np.median(ratios)), 2), "max_ratio": round(float(np.max(ratios)), 2)}))
+    print(json.dumps({f"{tag}_{stat}_ratio": round(float(f(r)), 2) for tag, r in ratios.items()
+                      for stat, f in (("median", np.median), ("max", np.max))}))
 
 
 if __name__ == "__main__":
