@@ -103,3 +103,14 @@ def test_moving_visual_geoms_fall_back_to_the_model():
     mujoco.mj_forward(model, data)
     assert sensor.observe(SimpleNamespace(data=data))[8, 8, 0] == pytest.approx(4.0, abs=0.01)  # the box's face
     sensor.close()
+
+
+def test_a_model_without_visual_geoms_renders_nothing_within_range():
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><geom type='plane' size='1 1 1' group='3'/>"
+        "<camera name='depth_camera' pos='0 0 1'/></worldbody></mujoco>")
+    sensor = DepthSensor(model, 16, 16)  # the merged copy has no geom (a mesh of no triangles fails to compile)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert sensor._scene.model.ngeom == 0 and (sensor.observe(SimpleNamespace(data=data)) == 10.0).all()
+    sensor.close()

@@ -51,12 +51,16 @@ class DepthScene:
         spec.stat.center = model.stat.center.tolist()
         spec.visual.map.znear, spec.visual.map.zfar = float(model.vis.map.znear), float(model.vis.map.zfar)
         spec.visual.quality.shadowsize = 0
+        spec.visual.global_.offwidth = int(model.vis.global_.offwidth)  # the largest frame a renderer may ask
+        spec.visual.global_.offheight = int(model.vis.global_.offheight)
         spec.worldbody.add_camera(name="depth", fovy=float(model.cam_fovy[camera]))
         self._boxes = []
         for i, tris in enumerate(_tiles(triangles, tile_size)):
             verts, faces = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
             faces = faces.reshape(-1, 3)
             faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+            if len(verts) < 4 or len(faces) == 0:
+                continue  # no scene, or a stray triangle or two MuJoCo cannot mesh (nothing a frame shows)
             spec.add_mesh(name=f"tile_{i}", uservert=verts.ravel().tolist(),
                           userface=faces.astype(np.int32).ravel().tolist(),
                           inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
