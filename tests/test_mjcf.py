@@ -63,7 +63,7 @@ def test_decimated_furnished_apartment_compiles():
     assert len(scene.faces) > 12_000
     model = build_model(scene, NavGrid.build(scene, use_cache=False), BuildConfig(max_visual_triangles=6_000))
     assert model.mesh_facenum.sum() < 0.6 * len(scene.faces)  # boxes and quads (~10k here) are kept whole
-    assert BuildConfig().max_visual_triangles == 12_000
+    assert BuildConfig().max_visual_triangles == 16_000
     # the floors and ceilings survive (a global quadric decimation collapsed their flat quads first)
     v, f, _ = decimate(scene.vertices, scene.faces, scene.face_colors, 6_000)
 

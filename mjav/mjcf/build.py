@@ -25,9 +25,11 @@ class BuildConfig:
 
     robot: RobotConfig = field(default_factory=RobotConfig)
     timestep: float = 0.02
-    # rendered triangles cost the depth frame (llvmpipe, 128²: ~0.25 ms per 1k on a loaded host);
-    # 12k keeps the generator-v2 catalog (median 15.9k in the scene mesh) within 2x of v1's frame
-    max_visual_triangles: int = 12_000
+    # the depth camera draws these triangles as one merged mesh (mjav.sensors.depth_scene), where the
+    # cost is per draw call, ~7 us a geom, more than per triangle (~0.2 ms per 12k out of view):
+    # measured over the 18 catalog scenes against generator v1's frame, 16k gave 1.43x median / 1.75x
+    # max (12k: 1.31-1.37x / 1.67-1.90x, 20k: 1.50x / 1.99x), so most scenes draw their full mesh
+    max_visual_triangles: int = 16_000
     znear: float = 0.05
     zfar: float = 20.0
     servo_kp: float = 20.0
