@@ -188,3 +188,36 @@ def test_trainer_prebakes_the_scenes_its_domain_lists(monkeypatch, registered, o
     n = len(calls)
     prepare_scenes({"env": {**env, "task": "pointgoal"}}, "train")  # no audio: nothing to bake
     assert len(calls) == n
+
+
+def _fake_entry_points(monkeypatch, tmp_path, body: str, value: str = "mjav_test_plugin:flats"):
+    """Publish ``value`` as the entry point 'flats' of a fake installed package whose module is ``body``."""
+    import importlib.metadata
+    import sys
+
+    (tmp_path / "mjav_test_plugin.py").write_text(body)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "mjav_test_plugin", raising=False)
+    ep = importlib.metadata.EntryPoint("flats", value, sources.ENTRY_POINT_GROUP)
+    real = importlib.metadata.entry_points
+    monkeypatch.setattr(importlib.metadata, "entry_points",
+                        lambda group=None, **kw: [ep] if group == sources.ENTRY_POINT_GROUP else real(group=group, **kw))
+    monkeypatch.setattr(sources, "_SOURCES", dict(sources._SOURCES))  # the loaded plugin leaves with the test
+
+
+def test_an_installed_package_publishes_a_source_by_entry_point(monkeypatch, tmp_path):
+    # what mjav-train's worker processes see: no register_source call in any script
+    _fake_entry_points(monkeypatch, tmp_path, "def flats(options):\n    return ['room_0']\n")
+    assert "flats" not in sources.SOURCES and "flats" in sources.installed_domains()
+    assert scene_refs("flats", {}) == ["room_0"]
+    env = suite.load("flats", "pointgoal", {"num_episodes": 2})
+    assert env.reset().observation["depth"].shape == (128, 128, 1)
+    with pytest.raises(SceneSourceError, match=r"unknown domain 'nowhere'; known: apartment, .*flats"):
+        scene_refs("nowhere", {})
+
+
+def test_a_broken_plugin_is_named_in_one_line(monkeypatch, tmp_path):
+    _fake_entry_points(monkeypatch, tmp_path, "raise ImportError('no module named shapely')\n")
+    with pytest.raises(SceneSourceError, match=r"scene source 'flats' from entry point 'mjav_test_plugin:flats' "
+                                               r"failed to load: ImportError: no module named shapely"):
+        scene_refs("flats", {})

@@ -12,6 +12,15 @@ A source is a function of the task options (a mapping; the built-in ones read ``
 scene references, in the order the episodes visit them: catalog names, scene folders, or
 :class:`~mjav.scenes.scene.Scene` values (what ``mjav.suite.physics.scene_bundle`` loads). The task,
 the trainer's pre-bake and ``mjav-bake`` all ask :func:`scene_refs`, so they see the same scenes.
+
+A source registered in a script exists in that script's process (and in env workers that import the
+script). For ``mjav-train``, ``mjav-eval`` and their worker processes, publish it from an installed
+package instead, as an entry point in the group :data:`ENTRY_POINT_GROUP`; it is loaded on first use
+of its domain name, in every process::
+
+    # pyproject.toml of your package
+    [project.entry-points."mjav.scene_sources"]
+    flats = "my_flats.mjav_source:flats"      # a SourceFn, or a SceneSource
 """
 from __future__ import annotations
 
@@ -56,6 +65,8 @@ class SceneSource:
         return refs
 
 
+#: the entry-point group installed packages publish scene sources under (name = the domain)
+ENTRY_POINT_GROUP = "mjav.scene_sources"
 _SOURCES: dict[str, SceneSource] = {}
 #: name -> SceneSource, read-only and live: a registered source appears at once
 SOURCES: Mapping[str, SceneSource] = MappingProxyType(_SOURCES)
@@ -95,11 +106,39 @@ def unregister_source(name: str) -> None:
     del _SOURCES[name]
 
 
+def _installed_source(name: str) -> SceneSource | None:
+    """Register and return the entry point ``name`` of :data:`ENTRY_POINT_GROUP`, if a package publishes one."""
+    from importlib.metadata import entry_points
+
+    found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    if not found:
+        return None
+    try:
+        obj = found[0].load()
+    except Exception as exc:  # noqa: BLE001 - any import failure of the plugin: say which one
+        raise SceneSourceError(f"scene source {name!r} from entry point {found[0].value!r} failed to load: "
+                               f"{type(exc).__name__}: {exc}") from None
+    if isinstance(obj, SceneSource):
+        _SOURCES[name] = obj if obj.name == name else SceneSource(name, obj.scenes, obj.needs, obj.doc)
+        return _SOURCES[name]
+    return register_source(name, obj)
+
+
+def installed_domains() -> list[str]:
+    """The domain names installed packages publish (entry points of :data:`ENTRY_POINT_GROUP`), loaded or not."""
+    from importlib.metadata import entry_points
+
+    return sorted({ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+
+
 def get_source(name: str) -> SceneSource:
-    """The source of domain ``name``; SceneSourceError listing the known domains otherwise."""
-    if name not in _SOURCES:
-        raise SceneSourceError(f"unknown domain {name!r}; known: {', '.join(_SOURCES)} "
-                               "(add one with mjav.scenes.sources.register_source)")
+    """The source of domain ``name`` (registered, else published by an installed package); SceneSourceError
+    listing the known domains otherwise."""
+    if name not in _SOURCES and _installed_source(name) is None:
+        known = list(_SOURCES) + [n for n in installed_domains() if n not in _SOURCES]
+        raise SceneSourceError(f"unknown domain {name!r}; known: {', '.join(known)} "
+                               "(add one with mjav.scenes.sources.register_source, or publish it as an entry "
+                               f"point in the group {ENTRY_POINT_GROUP!r})")
     return _SOURCES[name]
 
 
