@@ -11,7 +11,7 @@ the next observation.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol
+from typing import Callable, Protocol
 
 import dm_env
 import numpy as np
@@ -19,8 +19,6 @@ import numpy as np
 from mjav.errors import MjavError
 from mjav.suite.navigation import FORWARD, NUM_MOTIONS, STOP, TURN_LEFT, TURN_RIGHT
 
-#: Names ``make_policy`` accepts besides a checkpoint path.
-SCRIPTED = ("random", "forward", "greedy", "scheduler")
 
 
 class PolicyError(MjavError, ValueError):
@@ -299,19 +297,24 @@ class CheckpointPolicy:
         return int(out.argmax()) if out.numel() == self._num_actions and out.numel() > 1 else int(out[0])
 
 
+#: The scripted policies by name: name -> factory(seed) (``make_policy``, the video and eval CLIs).
+SCRIPTED_POLICIES: dict[str, Callable[[int], Policy]] = {
+    "random": RandomPolicy,
+    "forward": lambda seed: ForwardPolicy(),
+    "greedy": lambda seed: GreedyGeodesic(seed=seed),
+    "scheduler": lambda seed: StallDepthScheduler(seed=seed),
+}
+#: Names ``make_policy`` accepts besides a checkpoint path.
+SCRIPTED = tuple(SCRIPTED_POLICIES)
+
+
 def make_policy(spec: str, seed: int = 0) -> Policy:
-    """A policy by name (``random``, ``forward``, ``greedy``, ``scheduler``) or a checkpoint path.
+    """A policy by name (one of ``SCRIPTED``) or a checkpoint path.
 
     A checkpoint is a ``model_<k>.pt`` file or a run folder (its latest checkpoint).
     """
-    if spec == "random":
-        return RandomPolicy(seed)
-    if spec == "forward":
-        return ForwardPolicy()
-    if spec == "greedy":
-        return GreedyGeodesic(seed=seed)
-    if spec == "scheduler":
-        return StallDepthScheduler(seed=seed)
+    if spec in SCRIPTED_POLICIES:
+        return SCRIPTED_POLICIES[spec](seed)
     if not Path(spec).exists():
         raise PolicyError(f"policy {spec!r}: not one of {', '.join(SCRIPTED)} and not a checkpoint file or folder")
     return CheckpointPolicy(spec)

@@ -33,11 +33,18 @@ def test_every_suite_task_has_an_id() -> None:
 CHEAP = {"depth_size": 16, "num_goals": 6, "receiver_spacing": 1.0}
 
 
+def cheap(task: str) -> dict:
+    """CHEAP's options that ``task`` takes (each task takes only its own groups': no sound= for pointgoal)."""
+    from mjav.suite.navigation_tasks import task_options
+
+    return {k: v for k, v in CHEAP.items() if k in task_options(task, {})}
+
+
 @pytest.mark.parametrize("task", sorted(TASK_IDS))
 def test_gymnasium_check_env_passes(task, two_rooms) -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make(TASK_IDS[task], scene=two_rooms, split="train", task_kwargs=CHEAP,
+    env = gymnasium.make(TASK_IDS[task], scene=two_rooms, split="train", task_kwargs=cheap(task),
                          disable_env_checker=True)
     check_env(env.unwrapped, skip_render_check=True)  # raises AssertionError on any breach
     env.close()
@@ -46,7 +53,7 @@ def test_gymnasium_check_env_passes(task, two_rooms) -> None:
 @pytest.mark.parametrize("split", ["train", "val"])
 def test_seeded_reset_restarts_the_stream(split, two_rooms) -> None:
     env = gymnasium.make("mjav/PointGoal-v0", scene=two_rooms, split=split,
-                         task_kwargs={**CHEAP, "num_episodes": 4}).unwrapped
+                         task_kwargs={"depth_size": 16, "num_goals": 6, "num_episodes": 4}).unwrapped
     first = [env.reset(seed=7)[0]["pointgoal"]] + [env.reset()[0]["pointgoal"] for _ in range(2)]
     again = [env.reset(seed=7)[0]["pointgoal"]] + [env.reset()[0]["pointgoal"] for _ in range(2)]
     env.close()
@@ -111,7 +118,7 @@ def _dm_env_contract_classes():
             continue  # the scan domain needs a mesh file; its tasks are the same factories
 
         def make(self, task=task):
-            return suite.load("apartment", task, {**CHEAP, "scene": self.scene, "max_steps": 8})
+            return suite.load("apartment", task, {**cheap(task), "scene": self.scene, "max_steps": 8})
 
         name = f"TestDmEnvContract_{task}"
         classes[name] = pytest.mark.usefixtures("_two_rooms_on_class")(

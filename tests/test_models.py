@@ -160,8 +160,11 @@ def test_guards_raise_clear_errors() -> None:
     obs = make_obs(2)
     with pytest.raises(ValueError, match="too small"):
         MultimodalTrunk(make_obs(2, hw=20), ["depth"])
-    with pytest.raises(ValueError, match="only 'depth' and 'spectrogram'"):
-        MultimodalTrunk(TensorDict({"rgb": torch.zeros(2, 3, 64, 64)}, batch_size=[2]), ["rgb"])
+    # an image no registered sensor describes, without an encoders config, is refused naming both ways out
+    with pytest.raises(ValueError, match="no sensor named 'thermal' is registered.*encoders.thermal"):
+        MultimodalTrunk(TensorDict({"thermal": torch.zeros(2, 3, 64, 64)}, batch_size=[2]), ["thermal"])
+    with pytest.raises(ValueError, match="unknown keys"):
+        MultimodalTrunk(obs, KEYS, encoders={"depth": {"stride": 2}})
     with pytest.raises(ValueError, match="share_cnn_encoders=True"):
         SharedTrunkCritic(obs, {"critic": KEYS}, "critic", 1)
     trunk = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8)

@@ -60,7 +60,10 @@ def test_refusal_says_what_is_allowed():
 
 
 def test_defaults_and_good_values_pass():
-    assert task_options("pointgoal", {}) == COMMON_DEFAULTS
+    # pointgoal takes the shared defaults of its own groups: no audio options (they are audio tasks')
+    audio = {"sound", "receiver_spacing", "heading_bin_deg", "head", "audio_output", "audio_seed", "spectrogram_table"}
+    assert task_options("pointgoal", {}) == {k: v for k, v in COMMON_DEFAULTS.items() if k not in audio}
+    assert task_options("audiopointgoal", {}) == COMMON_DEFAULTS
     kw = task_options("audiopointgoal_sparse", {"max_steps": 3, "success_distance": 0.5, "heading_bin_deg": 10,
                                                 "scene": ["room_0", "room_1"], "depth_noise": {}})
     assert kw["depth_period"] == 5 and kw["max_steps"] == 3

@@ -59,7 +59,7 @@ BASE: dict[str, Any] = {
         "actor": {
             "class_name": "mjav.rl.models:MultimodalRecurrentPolicy", "encoder_dim": 512, "rnn_type": "gru",
             "rnn_hidden_dim": 512, "rnn_num_layers": 1, "depth_max": 10.0, "encoder_precision": "fp32",
-            "pointgoal_encoding": "identity",
+            "pointgoal_encoding": "identity", "encoders": None,  # per image observation: layout, scale, gate
             "distribution_cfg": {"class_name": "mjav.rl.distributions:CategoricalDistribution", "initial_probs": None},
         },
         "critic": {"class_name": "mjav.rl.models:SharedTrunkCritic"},
@@ -72,7 +72,6 @@ BASE: dict[str, Any] = {
 }
 
 _SHARED_CRITIC = "mjav.rl.models:SharedTrunkCritic"
-
 
 
 #: Class paths of the previous layout, when the library's training code lived in ``train/`` (run folders
@@ -159,7 +158,7 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
                     raise ConfigError(f"override {text!r}: no section {'.'.join(path[:i + 1])!r} in the config")
             node = node[part]
         # task_kwargs / environment_kwargs / constraint are free-form; elsewhere keys must exist
-        free = any(p in ("task_kwargs", "environment_kwargs", "constraint", "obs_groups") for p in path[:-1])
+        free = any(p in ("task_kwargs", "environment_kwargs", "constraint", "obs_groups", "encoders") for p in path[:-1])
         if path[-1] not in node and not free:
             raise ConfigError(f"override {text!r}: unknown key {'.'.join(path)!r}")
         current = node.get(path[-1])
@@ -186,7 +185,10 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
         raise ConfigError(f"unknown budget {budget!r}; available: {', '.join(BUDGETS)}")
     cfg = merge(merge(BASE, AGENTS[agent]), BUDGETS[budget])
     cfg["preset"], cfg["budget"] = agent, budget
+    preset_kwargs = set(cfg["env"]["task_kwargs"] or {})
     cfg = migrate_class_names(apply_overrides(cfg, overrides or []), "--set")
+    given = {parse_override(o)[0][-1] for o in overrides or [] if parse_override(o)[0][:2] == ["env", "task_kwargs"]}
+    _fit_task_kwargs(cfg, None, preset_kwargs - given)  # a budget's depth_size means nothing to the blind task
     cfg = resolve_budget(cfg, explicit_iterations=sets_iterations(overrides or []))
     validate(cfg, allow_any_class)
     return cfg
@@ -325,6 +327,20 @@ def _validate_task_kwargs(env: dict) -> None:
         raise ConfigError(f"env.task_kwargs: {exc}") from None
 
 
+def _fit_task_kwargs(cfg: dict, source: str | None, only: set[str] | None = None) -> None:
+    """Drop the task_kwargs of the previous layout's shared table that the task does not take (they were
+    ignored), or only those of them in ``only``; with a ``source``, one notice line naming them."""
+    from mjav.suite.navigation_tasks import TASKS, foreign_options
+
+    env = cfg["env"]
+    if env.get("task") in TASKS and isinstance(env.get("task_kwargs"), dict):
+        dropped = [k for k in foreign_options(env["task"], env["task_kwargs"])[1] if only is None or k in only]
+        env["task_kwargs"] = {k: v for k, v in env["task_kwargs"].items() if k not in dropped}
+        if dropped and source:
+            print(f"mjav: {source}: env.task_kwargs {dropped} are not options of task {env['task']!r} (they were "
+                  "ignored); read without them", file=sys.stderr, flush=True)
+
+
 def _validate_device(device: str) -> None:
     import torch
 
@@ -362,6 +378,7 @@ def load_config(path: str | Path, device: str | None = None, allow_any_class: bo
     if not isinstance(cfg, dict):
         raise ConfigError(f"{path} does not hold a config mapping")
     cfg = merge(BASE, migrate_class_names(cfg, str(path)))
+    _fit_task_kwargs(cfg, str(path))
     if device is not None:
         cfg["device"] = device
     validate(cfg, allow_any_class)

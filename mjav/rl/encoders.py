@@ -1,12 +1,16 @@
-"""The trunk of the reference paper's policy: depth and spectrogram CNNs, the 1-D observations, and the GRU.
+"""The trunk of the reference paper's policy: one CNN per image observation, the 1-D observations, and the GRU.
 
-Architecture (after SoundSpaces' AudioNavBaselineNet, re-implemented here): a depth CNN and a spectrogram CNN
-(conv 32-64-64, then a 512-unit linear layer each), the 1-D observation groups (pointgoal, the ``depth_on``
-gate flag, ...) passed through unchanged, all concatenated into a GRU (hidden 512).
+Architecture (after SoundSpaces' AudioNavBaselineNet, re-implemented here): a CNN per image observation (depth,
+spectrogram, any registered image sensor: conv 32-64-64, then a 512-unit linear layer each), the 1-D
+observation groups (pointgoal, the ``depth_on`` gate flag, ...) passed through unchanged, all concatenated into
+a GRU (hidden 512). Each CNN follows a per-observation config (``encoders``, keyed by observation name: its
+``layout`` of kernels and strides, the ``scale`` applied to its input, its ``gate`` flag), as rsl-rl's
+``CNNModel`` takes one config per image; the default of each comes from the sensor's registration
+(``mjav.sensors.registry.EncoderDefaults``), so a new image sensor needs no edit here.
 
-The depth CNN only ever sees frames whose depth is on (``depth_on`` > 0.5): the on-frames are index-selected,
-encoded, and scattered back; off-frames get a learned "no depth" embedding. This holds when acting and in the
-PPO update alike, where padded (invalid) time steps of recurrent mini-batches are not encoded at all.
+A gated image's CNN only ever sees frames whose sensor is on (``<name>_on`` > 0.5): the on-frames are
+index-selected, encoded, and scattered back; off-frames get a learned "sensor off" embedding. This holds when
+acting and in the PPO update alike, where padded (invalid) time steps of recurrent mini-batches are not encoded.
 The rsl-rl models built on this trunk are in ``mjav.rl.models``.
 """
 from __future__ import annotations
@@ -16,13 +20,13 @@ import torch.nn as nn
 from rsl_rl.modules import RNN, HiddenState
 from tensordict import TensorDict
 
+from mjav.sensors.registry import sensor_info
+
 from mjav.rl.recurrence import gru_with_starts
 from mjav.rl.storage import RolloutSegments
 
-#: The reference paper's CNN layouts: (kernel sizes, strides). Audio uses the small layout for inputs under 30 bins on a side.
-DEPTH_LAYOUT = ((8, 4, 3), (4, 2, 2))
-AUDIO_LAYOUT_SMALL = ((5, 3, 3), (2, 2, 1))
-AUDIO_LAYOUT_LARGE = ((8, 4, 3), (4, 2, 1))
+# The reference paper's CNN layouts (kernel sizes, strides) are the sensors' registrations' EncoderDefaults:
+# depth (8, 4, 3) / (4, 2, 2); the spectrogram (5, 3, 3) / (2, 2, 1) under 30 bins on a side, else (8, 4, 3) / (4, 2, 1).
 
 
 def conv_stack(name: str, in_shape: tuple[int, int, int], layout: tuple, out_dim: int) -> nn.Sequential:
@@ -51,6 +55,38 @@ def conv_stack(name: str, in_shape: tuple[int, int, int], layout: tuple, out_dim
             nn.init.kaiming_normal_(layer.weight, nonlinearity="relu")
             nn.init.zeros_(layer.bias)
     return nn.Sequential(*layers).to(memory_format=torch.channels_last)
+
+
+def image_config(key: str, shape: tuple[int, ...], obs_keys, given: dict | None, depth_max: float = 10.0) -> dict:
+    """The CNN config of image observation ``key`` (C, H, W): ``given`` over its sensor registration's defaults.
+
+    ``{"layout": ((k1, k2, k3), (s1, s2, s3)), "scale": float, "gate": "<key>_on" when present, else None}``."""
+    given = dict(given or {})
+    unknown = set(given) - {"layout", "scale", "gate"}
+    if unknown:
+        raise ValueError(f"encoders[{key!r}]: unknown keys {sorted(unknown)}; use layout, scale and/or gate")
+    if "layout" not in given or "scale" not in given:
+        import mjav.suite  # noqa: F401  (registers the suite's sensors)
+
+        try:
+            defaults = sensor_info(key).encoder
+        except KeyError as exc:
+            raise ValueError(f"image observation '{key}' of shape {shape}: {exc.args[0]}; or give its CNN as "
+                             f"actor encoders.{key}.layout and .scale") from None
+        if defaults is None:
+            raise ValueError(f"image observation '{key}': sensor {key!r} has no encoder defaults; give encoders.{key}")
+        given.setdefault("layout", defaults.layout_for(shape))
+        given.setdefault("scale", 1.0 / depth_max if key == "depth" else defaults.scale)
+    gate = given.get("gate", f"{key}_on")
+    layout = tuple(tuple(int(v) for v in part) for part in given["layout"])
+    return {"layout": layout, "scale": float(given["scale"]), "gate": gate if gate in obs_keys else None}
+
+
+def _rename_no_depth(state_dict, prefix, *args) -> None:
+    """Checkpoints written before the per-observation encoders keep depth's off-embedding as ``no_depth``."""
+    old = prefix + "no_depth"
+    if old in state_dict:
+        state_dict[prefix + "off_embedding.depth"] = state_dict.pop(old)
 
 
 def polar(goal: torch.Tensor) -> torch.Tensor:
@@ -82,15 +118,16 @@ class MultimodalTrunk(nn.Module):
         rnn_type: str = "gru",
         rnn_hidden_dim: int = 512,
         rnn_num_layers: int = 1,
-        depth_key: str = "depth",
-        audio_key: str = "spectrogram",
-        gate_key: str = "depth_on",
         depth_max: float = 10.0,
         encoder_precision: str = "fp32",
         pointgoal_encoding: str = "identity",
         pointgoal_key: str = "pointgoal",
+        encoders: dict[str, dict] | None = None,
     ) -> None:
         """Build encoders for the observation groups ``groups`` of ``obs`` (a (num_envs, ...) TensorDict).
+
+        ``encoders``: per image observation, ``{"layout": [[k1, k2, k3], [s1, s2, s3]], "scale": x, "gate": key}``
+        overriding its registration's defaults (``depth_max`` sets depth's scale to ``1 / depth_max``).
 
         ``pointgoal_encoding="polar"`` feeds the GPS+compass reading (forward, left) as (distance,
         cos bearing, sin bearing), as Habitat's PointNav baselines do: turning is then the sign of one
@@ -108,35 +145,33 @@ class MultimodalTrunk(nn.Module):
         self.polar_key = pointgoal_key if pointgoal_encoding == "polar" else None
         self.bf16 = encoder_precision == "bf16"
         self.groups = list(groups)
-        self.depth_key, self.gate_key, self.depth_scale = depth_key, gate_key, 1.0 / depth_max
         self.image_keys: list[str] = []
         self.image_shapes: dict[str, tuple[int, ...]] = {}  # (C, H, W) per image key, for encoder_flops
+        self.image_cfg: dict[str, dict] = {}  # the resolved per-observation config
         self.vector_keys: list[str] = []
         self.encoders = nn.ModuleDict()
+        self.off_embedding = nn.ParameterDict()  # gated image key -> its learned "sensor off" features
         feature_dim = 0
         for key in self.groups:
             shape = tuple(obs[key].shape[1:])
-            if len(shape) == 3 and key == depth_key:
-                self.encoders[key] = conv_stack(key, shape, DEPTH_LAYOUT, encoder_dim)
-            elif len(shape) == 3 and key == audio_key:
-                small = min(shape[1:]) < 30
-                self.encoders[key] = conv_stack(key, shape, AUDIO_LAYOUT_SMALL if small else AUDIO_LAYOUT_LARGE, encoder_dim)
+            if len(shape) == 3:
+                cfg = image_config(key, shape, obs.keys(), (encoders or {}).get(key), depth_max)
+                self.encoders[key] = conv_stack(key, shape, cfg["layout"], encoder_dim)
+                if cfg["gate"] is not None:
+                    self.off_embedding[key] = nn.Parameter(torch.zeros(encoder_dim))
+                self.image_keys.append(key)
+                self.image_shapes[key] = shape
+                self.image_cfg[key] = cfg
+                feature_dim += encoder_dim
             elif len(shape) == 1:
                 if key == self.polar_key and shape != (2,):
                     raise ValueError(f"pointgoal_encoding='polar' needs a (2,) '{key}' observation, got {shape}")
                 self.vector_keys.append(key)
                 feature_dim += 3 if key == self.polar_key else shape[0]
-                continue
             else:
-                raise ValueError(
-                    f"observation group '{key}' of shape {shape}: only '{depth_key}' and '{audio_key}' images "
-                    f"(C, H, W) and 1-D vectors are supported"
-                )
-            self.image_keys.append(key)
-            self.image_shapes[key] = shape
-            feature_dim += encoder_dim
-        self.gated = depth_key in self.image_keys and gate_key in obs.keys()
-        self.no_depth = nn.Parameter(torch.zeros(encoder_dim)) if self.gated else None
+                raise ValueError(f"observation group '{key}' of shape {shape}: only images (C, H, W) and 1-D "
+                                 "vectors are supported")
+        self._register_load_state_dict_pre_hook(_rename_no_depth)
         self.feature_dim = feature_dim
         self.rnn = RNN(feature_dim, rnn_hidden_dim, rnn_num_layers, rnn_type)
         for name, param in self.rnn.rnn.named_parameters():
@@ -147,27 +182,34 @@ class MultimodalTrunk(nn.Module):
         self.hidden_dim = rnn_hidden_dim
         self._cache: tuple | None = None
 
+    @property
+    def gated(self) -> bool:
+        """Whether any image encoder is gated (runs on its sensor's on-frames only)."""
+        return len(self.off_embedding) > 0
+
     def _needed_keys(self) -> list[str]:
-        return self.groups + ([self.gate_key] if self.gated and self.gate_key not in self.groups else [])
+        gates = [self.image_cfg[k]["gate"] for k in self.off_embedding]
+        return self.groups + [g for g in gates if g not in self.groups]
 
     def _encoder(self, key: str, x: torch.Tensor) -> torch.Tensor:
         with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.bf16):
             return self.encoders[key](x).float()
 
     def encode(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Features (B, feature_dim) of a flat batch; the depth CNN runs only on the frames whose depth is on."""
+        """Features (B, feature_dim) of a flat batch; a gated CNN runs only on the frames whose sensor is on."""
         parts = []
         for key in self.image_keys:
             x = obs[key].contiguous(memory_format=torch.channels_last)  # the encoders' layout (conv_stack)
-            if key == self.depth_key:
-                x = x * self.depth_scale  # metres in [0, 10] -> [0, 1]
-                if self.gated:
-                    on_idx = (obs[self.gate_key].reshape(-1) > 0.5).nonzero().squeeze(1)
-                    emb = self.no_depth.expand(x.shape[0], -1)
-                    if on_idx.numel() > 0:
-                        emb = emb.index_copy(0, on_idx, self._encoder(key, x.index_select(0, on_idx)))
-                    parts.append(emb)
-                    continue
+            cfg = self.image_cfg[key]
+            if cfg["scale"] != 1.0:
+                x = x * cfg["scale"]  # e.g. depth metres in [0, 10] -> [0, 1]
+            if key in self.off_embedding:
+                on_idx = (obs[cfg["gate"]].reshape(-1) > 0.5).nonzero().squeeze(1)
+                emb = self.off_embedding[key].expand(x.shape[0], -1)
+                if on_idx.numel() > 0:
+                    emb = emb.index_copy(0, on_idx, self._encoder(key, x.index_select(0, on_idx)))
+                parts.append(emb)
+                continue
             parts.append(self._encoder(key, x))
         parts.extend(polar(obs[key]) if key == self.polar_key else obs[key] for key in self.vector_keys)
         return torch.cat(parts, dim=-1)

@@ -22,12 +22,12 @@ TABLE_HEADER = ("| Task | Agent | Sensor Modality | Success | SPL | depth on-rat
 
 
 def sensor_modality(obs_keys: list[str]) -> str:
-    """The reference paper's tables' 'Sensor Modality' column from the observation keys."""
-    parts = []
-    if "depth" in obs_keys:
-        parts.append("Depth (gated)" if "depth_on" in obs_keys else "Depth")
-    if "spectrogram" in obs_keys:
-        parts.append("Audio")
+    """The reference paper's tables' 'Sensor Modality' column from the observation keys: each registered
+    sensor's label in observation order (``(gated)`` when its ``<name>_on`` flag is there), then GPS."""
+    import mjav.suite  # noqa: F401  (registers the suite's sensors)
+    from mjav.sensors.registry import SENSORS
+
+    parts = [SENSORS[k].label + (" (gated)" if f"{k}_on" in obs_keys else "") for k in obs_keys if k in SENSORS]
     if "pointgoal" in obs_keys:
         parts.append("GPS")
     return " + ".join(parts) or "none"

@@ -83,8 +83,10 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         pointgoal_encoding: str = "identity",
         distribution_cfg: dict | None = None,
         cnns: nn.Module | None = None,
+        encoders: dict[str, dict] | None = None,
     ) -> None:
-        """Build the model for the observation set ``obs_set`` of ``obs_groups`` with ``output_dim`` outputs."""
+        """Build the model for the observation set ``obs_set`` of ``obs_groups`` with ``output_dim`` outputs;
+        ``encoders``: the per-image-observation CNN configs (``mjav.rl.encoders.image_config``)."""
         super().__init__()
         if cnns is not None:
             raise ValueError(
@@ -94,7 +96,7 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         self.obs_groups = list(obs_groups[obs_set])
         self.trunk = MultimodalTrunk(
             obs, self.obs_groups, encoder_dim, rnn_type, rnn_hidden_dim, rnn_num_layers, depth_max=depth_max,
-            encoder_precision=encoder_precision, pointgoal_encoding=pointgoal_encoding,
+            encoder_precision=encoder_precision, pointgoal_encoding=pointgoal_encoding, encoders=encoders,
         )
         if distribution_cfg is not None:
             dist_class, dist_cfg = resolve_class(distribution_cfg)

@@ -34,16 +34,16 @@ def seed_everything(seed: int) -> None:
 
 
 def prepare_scenes(cfg: dict, split: str) -> None:
-    """Bake the acoustics of an audio task's scenes here, once, before the workers start."""
-    from mjav.suite import tasks_tagged
-    from mjav.suite.audio import prepare_task_audio
+    """Run the task's sensors' ``prepare`` hooks (an audio task's acoustic bake) here, once, before the
+    workers start (``mjav.suite.navigation_tasks.prepare_task``)."""
+    from mjav.suite.navigation_tasks import prepare_task
 
     e = cfg["env"]
-    if e["domain"] != "apartment" or (e["domain"], e["task"]) not in tasks_tagged("audio"):
+    if e["domain"] != "apartment":
         return
     from mjav.scenes.catalog import scene_names
 
-    prepare_task_audio(e["scenes"] or scene_names(split), e["task_kwargs"])
+    prepare_task(e["task"], e["task_kwargs"], list(e["scenes"] or scene_names(split)))
 
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,

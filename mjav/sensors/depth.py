@@ -1,14 +1,20 @@
 """Forward depth camera rendered offscreen by MuJoCo (EGL / OSMesa when headless)."""
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 import dm_env
 import mujoco
 import numpy as np
 
-from mjav.robot.base import DEPTH_CAMERA, GROUP_SCENE_VISUAL
+from mjav.errors import TaskOptionError
+from mjav.options import OptionGroup, integer, option
+from mjav.robot.base import DEPTH_CAMERA
+from mjav.sensors.base import offscreen_renderer, scene_only_option
+from mjav.sensors.registry import EncoderDefaults, SensorEnergy, SensorInfo, register_sensor
 
 
 @dataclass(frozen=True)
@@ -39,19 +45,11 @@ class DepthSensor:
     def __init__(self, model: mujoco.MjModel, height: int = 128, width: int = 128, max_depth: float = 10.0,
                  noise: DepthNoise | None = None, seed: int = 0) -> None:
         self.height, self.width, self.max_depth = height, width, max_depth
-        try:
-            self._renderer = mujoco.Renderer(model, height, width)
-        except mujoco.FatalError as exc:
-            raise RuntimeError(
-                f"cannot create an offscreen OpenGL context ({exc}); with no display, import mjav before "
-                "mujoco or set MUJOCO_GL=egl (or osmesa) in the environment") from exc
+        # effects that do not change depth but cost fragment work in a software rasteriser
+        self._renderer = offscreen_renderer(model, height, width, ("mjRND_SHADOW", "mjRND_REFLECTION",
+                                                                   "mjRND_SKYBOX", "mjRND_HAZE"))
         self._renderer.enable_depth_rendering()
-        for flag in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE"):
-            # effects that do not change depth but cost fragment work in a software rasteriser
-            self._renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
-        self._option = mujoco.MjvOption()
-        self._option.geomgroup[:] = 0
-        self._option.geomgroup[GROUP_SCENE_VISUAL] = 1  # never the robot itself or the colliders
+        self._option = scene_only_option()
         self._camera = model.camera(DEPTH_CAMERA).id
         self.noise = noise
         self._seed = int(seed)
@@ -86,3 +84,44 @@ class DepthSensor:
 
     def close(self) -> None:
         self._renderer.close()
+
+
+# ---------------------------------------------------------------------- registration
+def _noise_option(v: Any) -> bool:
+    return v is None or isinstance(v, (DepthNoise, Mapping))
+
+
+@dataclass(frozen=True)
+class DepthOptions(OptionGroup):
+    """Options of the depth camera: square image size, optional noise and its seed."""
+
+    group = "depth"
+    depth_size: int = option(128, integer(1, 2048))
+    depth_noise: DepthNoise | Mapping | None = option(None, (_noise_option, "None, a DepthNoise or a dict of its fields"))
+    # with the episode id it seeds each episode's depth noise, the same in every env
+    depth_noise_seed: int = option(0, integer(0))
+
+    def check_together(self) -> None:
+        if isinstance(self.depth_noise, Mapping):
+            fields = {f.name for f in dataclasses.fields(DepthNoise)}
+            if set(self.depth_noise) - fields:
+                raise TaskOptionError(f"option depth_noise has unknown fields {sorted(set(self.depth_noise) - fields)}; "
+                                      f"DepthNoise takes {sorted(fields)}")
+
+    def noise(self) -> DepthNoise | None:
+        """``depth_noise`` as a DepthNoise (a dict of its fields is accepted)."""
+        return DepthNoise(**self.depth_noise) if isinstance(self.depth_noise, Mapping) else self.depth_noise
+
+
+def _make_depth(o: DepthOptions, physics) -> DepthSensor:
+    return DepthSensor(physics.model, o.depth_size, o.depth_size, noise=o.noise(), seed=o.depth_noise_seed)
+
+
+DEPTH = register_sensor(SensorInfo(
+    name="depth", options=DepthOptions, make=_make_depth, modality="image", label="Depth",
+    spec=lambda o: dm_env.specs.BoundedArray((o.depth_size, o.depth_size, 1), np.float32, 0.0, 10.0, name="depth"),
+    energy=SensorEnergy("Intel RealSense D435 depth camera (USB 3)", 2.0, 0.35, 0.5, 2.0,
+                        "the jetson_orin_nano profile's figures (assets/energy/jetson_orin_nano.yaml)"),
+    # strides 4/2/2 (6x6 after conv 3 at 128^2); metres in [0, 10] -> [0, 1]
+    encoder=EncoderDefaults(layout=((8, 4, 3), (4, 2, 2)), scale=0.1),
+))

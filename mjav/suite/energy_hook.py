@@ -12,35 +12,45 @@ from typing import Callable, Mapping
 
 from mjav.energy import EnergyModel, EnergyProfile, EpisodeEnergy, StepEnergy, wheel_energy_from_sums
 from mjav.energy.model import CORE
-
-
-def conv_stack_flops(in_shape: tuple[int, int, int], layers: list[tuple[int, int, int]], out_features: int) -> int:
-    """FLOPs (2 per multiply-add) of conv layers (out_channels, kernel, stride) + ReLU and a linear layer."""
-    c, h, w = in_shape
-    flops = 0
-    for out_c, k, s in layers:
-        h, w = (h - k) // s + 1, (w - k) // s + 1
-        flops += 2 * c * k * k * out_c * h * w
-        c = out_c
-    return flops + 2 * c * h * w * out_features
+from mjav.energy.profile import SensorSpec, Source
+from mjav.sensors.registry import SensorEnergy
 
 
 def reference_encoder_flops(depth_size: int = 128, hidden: int = 512, sensors: tuple[str, ...] = ("depth", "spectrogram"),
-                            vector_dim: int = 3, num_actions: int = 4) -> dict[str, int]:
+                            vector_dim: int = 3, num_actions: int = 4,
+                            image_flops: Mapping[str, int] | None = None) -> dict[str, int]:
     """FLOPs of the default policy (``mjav/rl/models.py``: SoundSpaces-style encoders, a GRU, an actor head),
     charged when the trainer or evaluator does not pass the counts of the model it runs (scripted policies).
 
-    ``sensors`` are the image observations it encodes (512 features each), ``vector_dim`` the width of the
-    1-D observations fed to the GRU as they are (pointgoal 2, depth_on 1, energy_budget 1).
+    ``image_flops``: the reference FLOPs of each image observation the policy encodes (512 features each;
+    ``SensorInfo.reference_flops``); without it, those of the ``sensors`` among depth (``depth_size``
+    squared) and spectrogram (65 x 26 x 2). ``vector_dim`` is the width of the 1-D observations fed to the
+    GRU as they are (pointgoal 2, depth_on 1, energy_budget 1).
     """
-    flops = {}
-    if "depth" in sensors:  # strides 4/2/2 as mjav.rl.encoders.DEPTH_LAYOUT (6x6 after conv 3 at 128^2)
-        flops["depth"] = conv_stack_flops((1, depth_size, depth_size), [(32, 8, 4), (64, 4, 2), (64, 3, 2)], 512)
-    if "spectrogram" in sensors:  # the small layout (mjav.rl.encoders.AUDIO_LAYOUT_SMALL): 26 bins < 30
-        flops["spectrogram"] = conv_stack_flops((2, 65, 26), [(32, 5, 2), (64, 3, 2), (64, 3, 1)], 512)
+    if image_flops is None:
+        from mjav.sensors.depth import DEPTH, DepthOptions
+        from mjav.sensors.spectrogram import SPECTROGRAM, AudioOptions
+
+        image_flops = {"depth": DEPTH.reference_flops(DepthOptions(depth_size=depth_size)),
+                       "spectrogram": SPECTROGRAM.reference_flops(AudioOptions())}
+        image_flops = {k: v for k, v in image_flops.items() if k in sensors}
+    flops = {k: int(v) for k, v in image_flops.items()}
     gru_in = 512 * len(flops) + vector_dim
     flops[CORE] = 2 * 3 * (gru_in * hidden + hidden * hidden) + 2 * hidden * num_actions
     return flops
+
+
+def with_fallback(profile: EnergyProfile, sensors: list[str], fallback: Mapping[str, SensorEnergy]) -> EnergyProfile:
+    """``profile`` with an entry for each of ``sensors`` it lacks that has registry figures (``fallback``)."""
+    extra = {}
+    for name in sensors:
+        figures = fallback.get(name)
+        if name not in profile.sensors and figures is not None:
+            source = Source(figures.part, figures.source or "estimate", "the sensor registration's figures")
+            extra[name] = SensorSpec(name, figures.part, figures.power_w, figures.off_power_w, figures.wakeup_s,
+                                     figures.power_w if figures.wakeup_power_w is None else figures.wakeup_power_w,
+                                     (source,))
+    return dataclasses.replace(profile, sensors={**profile.sensors, **extra}) if extra else profile
 
 
 class TaskEnergy:
@@ -51,13 +61,14 @@ class TaskEnergy:
       sensors: the task's sensor names (``pointgoal`` included when the task has GPS).
       encoder_flops: FLOPs per forward pass of each sensor's encoder and of the core (``"core"``).
       budget: joules per episode, or None.
-      budget_scope: ``"depth"`` (the budget covers the depth camera and its encoder) or ``"total"``.
+      budget_scope: a sensor's name (the budget covers that sensor and its encoder; default ``"depth"``) or
+        ``"total"``.
     """
 
     def __init__(self, profile: EnergyProfile, sensors: list[str], encoder_flops: Mapping[str, int],
                  budget: float | None = None, budget_scope: str = "depth") -> None:
-        if budget_scope not in ("depth", "total"):
-            raise ValueError(f"energy_budget_scope must be 'depth' or 'total', got {budget_scope!r}")
+        if not isinstance(budget_scope, str) or not budget_scope:
+            raise ValueError(f"energy_budget_scope must be 'total' or a sensor's name, got {budget_scope!r}")
         if budget is not None and not budget > 0:
             raise ValueError(f"energy_budget must be a positive number of joules, got {budget!r}")
         missing = [s for s in sensors if s not in profile.sensors]
@@ -83,7 +94,7 @@ class TaskEnergy:
         return float("inf") if self.budget is None else max(self.budget - self.spent, 0.0)
 
     def affordable(self) -> bool:
-        """Whether the budget allows switching the depth camera on now."""
+        """Whether the budget allows switching a gated sensor it covers on now."""
         return self.remaining > 0.0
 
     def step(self, motion, sensors_on: Mapping[str, bool], decision: bool = True) -> StepEnergy:
@@ -107,7 +118,11 @@ class TaskEnergy:
         """The part of a step's energy that the budget counts."""
         if self.budget_scope == "total":
             return step.total
-        return step.per_sensor.get("depth", 0.0) + step.per_encoder.get("depth", 0.0)
+        return step.per_sensor.get(self.budget_scope, 0.0) + step.per_encoder.get(self.budget_scope, 0.0)
+
+    def covers(self, sensor: str) -> bool:
+        """Whether the budget counts ``sensor`` (so a spent budget keeps it off when it is gated)."""
+        return self.budget is not None and self.budget_scope in ("total", sensor)
 
     def metrics(self) -> dict[str, float]:
         out = {k: v for k, v in self.episode.as_dict().items() if not k.endswith("_on_rate")}
@@ -117,15 +132,18 @@ class TaskEnergy:
 
 
 def energy_factory(profile: str | None, sensors: list[str], encoder_flops: Mapping[str, int] | None,
-                   depth_size: int, budget: float | None, budget_scope: str, vector_dim: int = 3,
+                   budget: float | None, budget_scope: str, image_flops: Mapping[str, int] | None = None,
+                   fallback: Mapping[str, SensorEnergy] | None = None, vector_dim: int = 3,
                    num_actions: int = 4) -> Callable:
     """A factory physics -> TaskEnergy (one account per scene's physics, like the sensors).
 
-    Without ``encoder_flops`` the default policy's counts for these sensors are charged
-    (``reference_encoder_flops``; ``vector_dim`` and ``num_actions`` size its GRU input and head)."""
-    loaded = EnergyProfile.load(profile) if profile else EnergyProfile.default()
+    A sensor the profile does not list is charged its registration's figures (``fallback``). Without
+    ``encoder_flops`` the default policy's counts for these sensors are charged (``reference_encoder_flops``
+    from ``image_flops``; ``vector_dim`` and ``num_actions`` size its GRU input and head)."""
+    loaded = with_fallback(EnergyProfile.load(profile) if profile else EnergyProfile.default(), sensors,
+                           fallback or {})
     flops = dict(encoder_flops) if encoder_flops else reference_encoder_flops(
-        depth_size, sensors=tuple(sensors), vector_dim=vector_dim, num_actions=num_actions)
+        sensors=tuple(sensors), vector_dim=vector_dim, num_actions=num_actions, image_flops=image_flops)
 
     def make(physics) -> TaskEnergy:
         return TaskEnergy(loaded, sensors, flops, budget, budget_scope)

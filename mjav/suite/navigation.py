@@ -54,9 +54,10 @@ class NavigationTask(Task):
         Sensors are built lazily per scene (a renderer belongs to one model).
       gates: name -> SensorGate for gated sensors; a gated sensor adds an ``<name>_on`` observation.
       use_gps: include ``pointgoal`` (goal in the robot frame).
-      scheduled: eight actions, 4-7 being 0-3 with depth requested for the next observation.
-      energy: factory physics -> TaskEnergy; with a budget, depth cannot switch on once it is spent
-        and an ``energy_budget`` observation tells the remaining joules.
+      scheduled: eight actions, 4-7 being 0-3 with the sensor of the ``"requested"`` gate (depth in
+        the shipped tasks) requested for the next observation.
+      energy: factory physics -> TaskEnergy; with a budget, a gated sensor the budget covers cannot
+        switch on once it is spent and an ``energy_budget`` observation tells the remaining joules.
       energy_reward_scale: reward per joule of the budget's scope (e.g. -0.1), added every step.
     """
 
@@ -70,8 +71,10 @@ class NavigationTask(Task):
         unknown = set(self.gates) - set(self._factories)
         if unknown:
             raise ValueError(f"task {name!r}: gates for sensors it does not have: {sorted(unknown)}")
-        if scheduled and "depth" not in self.gates:
-            raise ValueError(f"task {name!r}: a scheduled task needs a gated depth sensor")
+        #: the sensor the agent switches on with actions 4-7 (scheduled tasks)
+        self.switched = next((n for n, g in self.gates.items() if g.mode == "requested"), None)
+        if scheduled and self.switched is None:
+            raise ValueError(f"task {name!r}: a scheduled task needs a sensor with a 'requested' gate")
         self.use_gps = use_gps
         self.scheduled = scheduled
         self.reward_config = reward or RewardConfig()
@@ -131,7 +134,7 @@ class NavigationTask(Task):
         self._metrics = EpisodeMetrics(geodesic_start=episode.geodesic_distance, distance_to_goal=self._distance,
                                        success_distance=self.reward_config.success_distance)
         self._requested = {name: False for name in self.gates}
-        self._delivered_request = False  # the last action's depth request was rendered (penalty due)
+        self._delivered_request = False  # the last action's request was rendered (penalty due)
         self._reward = 0.0
         self._stopped = False
         self._step = 0
@@ -144,7 +147,7 @@ class NavigationTask(Task):
         a = validate_action(action, self.num_actions, self.name)
         motion, request_depth = a % NUM_MOTIONS, a >= NUM_MOTIONS
         if self.scheduled:
-            self._requested["depth"] = request_depth
+            self._requested[self.switched] = request_depth
         fwd = physics.controller.cfg.forward_step if self._forward_step is None else self._forward_step
         turn = np.deg2rad(physics.controller.cfg.turn_angle if self._turn_angle is None else self._turn_angle)
         result: MotionResult = physics.move(
@@ -171,12 +174,12 @@ class NavigationTask(Task):
         obs = collections.OrderedDict()
         on_flags = {}
         energy = self._energy_now
-        affordable = energy is None or energy.affordable()
+        affordable = energy is None or energy.affordable()  # a spent budget keeps what it covers off
         final = self._stopped  # the observation after a final stop: nobody reads it
         for name, sensor in self.sensors(physics).items():
             gate = self.gates.get(name)
             on = True if gate is None else gate.is_on(self._step, self._requested.get(name, False),
-                                                      affordable or name != "depth")
+                                                      affordable or not energy.covers(name))
             on = on and not final
             t0 = time.perf_counter()
             obs[name] = sensor.observe(physics) if on else blank_observation(sensor.observation_spec())
@@ -186,9 +189,9 @@ class NavigationTask(Task):
             obs["pointgoal"] = (np.zeros(2, np.float32) if final else physics.goal_in_robot_frame(self._goal))
         for name in self.gates:
             obs[f"{name}_on"] = np.array([1.0 if on_flags[name] else 0.0], np.float32)
-        # the depth penalty is due when a requested frame was rendered (not when the budget refused it)
-        self._delivered_request = (self.scheduled and self._step > 0 and self._requested["depth"]
-                                   and on_flags["depth"])
+        # the penalty is due when a requested frame was rendered (not when the budget refused it)
+        self._delivered_request = (self.scheduled and self._step > 0 and self._requested[self.switched]
+                                   and on_flags[self.switched])
         if not final:
             self._metrics.record_observation(on_flags)
         if energy is not None:

@@ -1,45 +1,40 @@
-"""Factory functions of the navigation tasks, registered with tags, and the common env builder."""
+"""Factory functions of the navigation tasks, registered with tags, and the small builders they share.
+
+A factory's signature is its option list (as in dm_control's ``suite/cartpole.py``): it takes the option
+groups it uses (:mod:`mjav.suite.options`, and each sensor's own group, e.g. ``DepthOptions``); the
+flat ``task_kwargs`` of ``suite.load`` are split into those groups (:func:`mjav.options.split_options`),
+so ``pointgoal`` given ``sound=`` fails with pointgoal's own option list. A task's sensors are the
+registered sensors (:mod:`mjav.sensors.registry`) whose option groups it takes, in signature order.
+"""
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Sequence
 
+from mjav.errors import TaskOptionError
 from mjav.mjcf.build import BuildConfig
+from mjav.options import OptionGroup, merged, split_options
 from mjav.robot.controller import ControllerConfig
 from mjav.scenes.episode_sets import split_seed
 from mjav.scenes.episodes import EpisodeParams
-from mjav.sensors.depth import DepthNoise, DepthSensor
+from mjav.sensors.depth import DepthOptions
 from mjav.sensors.gate import SensorGate
+from mjav.sensors.registry import SensorInfo, sensor_for
+from mjav.sensors.spectrogram import AudioOptions
 from mjav.suite.base import Environment
 from mjav.suite.episode_source import FixedEpisodes, RandomEpisodes, fixed_episode_set
 from mjav.suite.navigation import NUM_MOTIONS, NavigationTask, RewardConfig
+from mjav.suite.options import (COMMON_OPTIONS, GATED_OPTIONS, EnergyOptions, EpisodeOptions, GateOptions,
+                                RewardOptions, SceneOptions, defaults)
 from mjav.suite.physics import NavPhysics, scene_bundle
-from mjav.suite.options import COMMON_OPTIONS, GATED_OPTIONS, defaults, validate_options
 from mjav.suite.registry import TaggedTasks
 
 DOMAINS = ("apartment", "scan")
 TASKS = TaggedTasks()
 
-#: task kwargs every task accepts, with defaults (reference paper §3.1 values); types and ranges in
-#: :mod:`mjav.suite.options`
+#: every ungated option with its default (reference paper §3.1 values); a task takes its groups' share
 COMMON_DEFAULTS: dict[str, Any] = defaults(COMMON_OPTIONS)
-#: task kwargs of the gated tasks
+#: the options of the gated tasks' gate
 GATED_DEFAULTS: dict[str, Any] = defaults(GATED_OPTIONS)
-
-
-def _depth_factory(size: int, noise: DepthNoise | dict | None, seed: int) -> Callable:
-    if isinstance(noise, dict):
-        noise = DepthNoise(**noise)
-
-    def make(physics):
-        return DepthSensor(physics.model, size, size, noise=noise, seed=seed)
-
-    return make
-
-
-def _audio_factory(kw: dict) -> Callable:
-    from mjav.suite.audio import spectrogram_factory  # the acoustic engine is only loaded when heard
-
-    return spectrogram_factory(kw)
 
 
 def _scene_refs(domain: str, kw: dict) -> list:
@@ -57,133 +52,223 @@ def _scene_refs(domain: str, kw: dict) -> list:
     return scene_names(kw["split"])
 
 
-def build_environment(domain: str, kw: dict, env_kw: dict, *, name: str, depth: bool, audio: bool,
-                      gps: bool = True, gate_mode: str | None = None, scheduled: bool = False) -> Environment:
-    """Assemble sensors, task, episode source and per-scene physics into an Environment."""
-    # every option is checked before any scene is generated, gridded or baked
-    kw = validate_options(kw, COMMON_OPTIONS + (GATED_OPTIONS if gate_mode else ()), name)
+# ---------------------------------------------------------------------- the builders
+def task_sensors(sensors: Sequence[OptionGroup]) -> dict[str, tuple[SensorInfo, OptionGroup]]:
+    """Sensor name -> (its registration, its options), for a task's sensor option groups."""
+    return {info.name: (info, o) for o in sensors for info in [sensor_for(o)]}
+
+
+def gates_for(name: str, gate: GateOptions | None, mode: str | None, sensors: Mapping) -> dict[str, SensorGate]:
+    """The gate of ``gate.gated_sensor`` (any of the task's sensors), or none for an ungated task."""
+    if gate is None or mode is None:
+        return {}
+    if gate.gated_sensor not in sensors:
+        raise TaskOptionError(f"task {name!r}: option gated_sensor={gate.gated_sensor!r} is not allowed; it must be "
+                              f"one of the task's sensors {sorted(sensors)}")
+    return {gate.gated_sensor: SensorGate(mode, period=gate.depth_period, first_on=gate.first_depth_on)}
+
+
+def reward_for(reward: RewardOptions, gate: GateOptions | None) -> RewardConfig:
+    """The reward constants; the gate's penalty only in gated tasks."""
+    return RewardConfig(slack=reward.slack_reward, success_reward=reward.success_reward,
+                        depth_penalty=gate.depth_penalty if gate is not None else 0.0,
+                        success_distance=reward.success_distance)
+
+
+def energy_for(energy: EnergyOptions, sensors: Mapping[str, tuple[SensorInfo, OptionGroup]], gps: bool,
+               gated: bool, num_actions: int) -> Callable | None:
+    """The energy account's factory (None with ``energy_account=False``), charging each sensor's FLOPs."""
+    if not energy.energy_account:
+        return None
+    from mjav.suite.energy_hook import energy_factory
+
+    images = {n: info.reference_flops(o) for n, (info, o) in sensors.items() if info.modality == "image"}
+    vectors = sum(int(info.spec(o).shape[0]) for info, o in sensors.values() if info.modality == "vector")
+    vector_dim = 2 * gps + gated + (energy.energy_budget is not None) + vectors  # the 1-D observations
+    return energy_factory(energy.energy_profile, list(sensors) + (["pointgoal"] if gps else []),
+                          energy.encoder_flops, energy.energy_budget, energy.energy_budget_scope,
+                          image_flops=images, fallback={n: info.energy for n, (info, _) in sensors.items()},
+                          vector_dim=vector_dim, num_actions=num_actions)
+
+
+def load_scenes(domain: str, scene: SceneOptions, episodes: EpisodeOptions, refs: list | None = None) -> dict:
+    """Scene name -> bundle (scene, grid, goals) of the task's scenes (``refs``: these instead)."""
+    params = EpisodeParams(min_geodesic=episodes.min_geodesic, max_geodesic=episodes.max_geodesic,
+                           num_goals=episodes.num_goals)
+    bundles = {}
+    for ref in _scene_refs(domain, scene.as_kwargs()) if refs is None else refs:
+        bundle = scene_bundle(ref, episode_params=params)
+        bundles[bundle.scene.name] = bundle
+    return bundles
+
+
+def episodes_for(scenes: dict, scene: SceneOptions, episodes: EpisodeOptions):
+    """Random episodes (training) or a fixed set (evaluation; the split's shipped file)."""
+    sampling = episodes.episode_sampling or ("random" if scene.split == "train" else "fixed")
+    if sampling == "random":
+        return RandomEpisodes(list(scenes), scenes.__getitem__, episodes.seed)
+    chosen = fixed_episode_set(list(scenes), scenes.__getitem__, episodes.num_episodes, seed=split_seed(scene.split),
+                               path=episodes.episodes_path, split=scene.split)
+    return FixedEpisodes(chosen, episodes.episode_offset, episodes.episode_stride)
+
+
+def physics_configs(env_kw: dict) -> tuple[BuildConfig, ControllerConfig]:
+    """The ``environment_kwargs``: the MJCF build and the controller configs (TypeError for other keys)."""
     unknown_env = set(env_kw) - {"build", "controller"}
     if unknown_env:
         raise TypeError(f"unknown environment_kwargs {sorted(unknown_env)}; use 'build' and/or 'controller'")
-    sensors: dict[str, Callable] = {}
-    if depth:
-        sensors["depth"] = _depth_factory(kw["depth_size"], kw["depth_noise"], kw["depth_noise_seed"])
-    if audio:
-        sensors["spectrogram"] = _audio_factory(kw)
-    gates = {}
-    if gate_mode is not None:
-        gates["depth"] = SensorGate(gate_mode, period=kw["depth_period"], first_on=kw["first_depth_on"])
-    reward = RewardConfig(slack=kw["slack_reward"], success_reward=kw["success_reward"],
-                          depth_penalty=kw.get("depth_penalty", 0.0), success_distance=kw["success_distance"])
-    from mjav.suite.energy_hook import energy_factory
+    return env_kw.get("build", BuildConfig()), env_kw.get("controller", ControllerConfig())
 
-    vector_dim = 2 * gps + (gate_mode is not None) + (kw["energy_budget"] is not None)  # the 1-D observations
-    energy = energy_factory(kw["energy_profile"], list(sensors) + (["pointgoal"] if gps else []),
-                            kw["encoder_flops"], kw["depth_size"], kw["energy_budget"], kw["energy_budget_scope"],
-                            vector_dim=vector_dim, num_actions=NUM_MOTIONS * (2 if scheduled else 1))
-    refs = _scene_refs(domain, kw)
-    scenes = {}  # name -> bundle
-    episode_params = EpisodeParams(min_geodesic=kw["min_geodesic"], max_geodesic=kw["max_geodesic"],
-                                   num_goals=kw["num_goals"])
-    for ref in refs:
-        bundle = scene_bundle(ref, episode_params=episode_params)
-        scenes[bundle.scene.name] = bundle
-    build = env_kw.get("build", BuildConfig())
-    controller = env_kw.get("controller", ControllerConfig())
-    physics_cache: dict[str, NavPhysics] = {}
 
-    def physics_for(scene_name: str) -> NavPhysics:
-        if scene_name not in physics_cache:
-            physics_cache[scene_name] = NavPhysics(scenes[scene_name], build, controller)
-        return physics_cache[scene_name]
+def physics_for(scenes: dict, build: BuildConfig, controller: ControllerConfig) -> Callable[[str], NavPhysics]:
+    """scene name -> its NavPhysics, built on first use and kept."""
+    cache: dict[str, NavPhysics] = {}
 
-    task = NavigationTask(name, sensors, gates, use_gps=gps, scheduled=scheduled, reward=reward,
-                          max_steps=kw["max_steps"], energy=energy, energy_reward_scale=kw["energy_reward_scale"])
-    sampling = kw["episode_sampling"] or ("random" if kw["split"] == "train" else "fixed")
-    bundle_for = scenes.__getitem__
-    if sampling == "random":
-        source = RandomEpisodes(list(scenes), bundle_for, kw["seed"])
-    elif sampling == "fixed":
-        episodes = fixed_episode_set(list(scenes), bundle_for, kw["num_episodes"], seed=split_seed(kw["split"]),
-                                     path=kw["episodes_path"], split=kw["split"])
-        source = FixedEpisodes(episodes, kw["episode_offset"], kw["episode_stride"])
-    else:
-        raise ValueError(f"episode_sampling must be 'random' or 'fixed', got {sampling!r}")
-    return Environment(task, physics_for, source)
+    def get(scene_name: str) -> NavPhysics:
+        if scene_name not in cache:
+            cache[scene_name] = NavPhysics(scenes[scene_name], build, controller)
+        return cache[scene_name]
+
+    return get
+
+
+def navigation_env(domain: str, name: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                   energy: EnergyOptions, sensors: Sequence[OptionGroup], environment_kwargs: dict | None, *,
+                   gps: bool = True, gate: GateOptions | None = None, gate_mode: str | None = None,
+                   scheduled: bool = False) -> Environment:
+    """Assemble sensors, gates, reward, energy, scenes and episodes into an Environment.
+
+    ``gate_mode``: ``"periodic"`` or ``"requested"`` (scheduled tasks) for ``gate.gated_sensor``."""
+    build, controller = physics_configs(dict(environment_kwargs or {}))
+    by_name = task_sensors(sensors)
+    num_actions = NUM_MOTIONS * (2 if scheduled else 1)
+    task = NavigationTask(name, {n: info.factory(o) for n, (info, o) in by_name.items()},
+                          gates_for(name, gate, gate_mode, by_name), use_gps=gps, scheduled=scheduled,
+                          reward=reward_for(reward, gate), max_steps=episodes.max_steps,
+                          energy=energy_for(energy, by_name, gps, gate_mode is not None, num_actions),
+                          energy_reward_scale=energy.energy_reward_scale)
+    scenes = load_scenes(domain, scene, episodes)  # after every option and the energy profile are checked
+    return Environment(task, physics_for(scenes, build, controller), episodes_for(scenes, scene, episodes))
+
+
+# ---------------------------------------------------------------------- the registry's entry points
+def _split(task_name: str, kw: Mapping[str, Any] | None) -> dict[str, OptionGroup]:
+    if task_name not in TASKS:
+        raise KeyError(f"unknown task {task_name!r}; known: {', '.join(TASKS)}")
+    return split_options(task_name, TASKS.groups(task_name), dict(kw or {}))
 
 
 def task_options(task_name: str, kw: dict | None) -> dict[str, Any]:
     """``kw`` merged over ``task_name``'s defaults, every option checked (TaskOptionError naming it);
     what a caller that bakes or spawns workers ahead of the task (the trainer) checks first."""
-    if task_name not in TASKS:
-        raise KeyError(f"unknown task {task_name!r}; known: {', '.join(TASKS)}")
-    gated = task_name in TASKS.tagged("gated")
+    return merged(_split(task_name, kw).values())
+
+
+def foreign_options(task_name: str, kw: Mapping[str, Any] | None) -> tuple[dict[str, Any], list[str]]:
+    """(``kw`` without them, the dropped names): the options of the previous layout's one shared table
+    that ``task_name`` does not take. That table accepted them for every task and ignored them where
+    they meant nothing (``depth_size`` of the blind task); a config written then is read without them."""
     kw = dict(kw or {})
-    if gated and task_name.endswith("_sparse"):
-        kw = {"depth_period": 5, **kw}  # as the sparse factories set it
-    return validate_options(kw, COMMON_OPTIONS + (GATED_OPTIONS if gated else ()), task_name)
+    takes = {n for g in TASKS.groups(task_name).values() for n in type(g).names()}
+    dropped = sorted(k for k in kw if k not in takes and (k in COMMON_DEFAULTS or k in GATED_DEFAULTS))
+    return {k: v for k, v in kw.items() if k not in dropped}, dropped
+
+
+def prepare_task(task_name: str, kw: dict | None, refs: list, progress: bool = True) -> None:
+    """Run the ``prepare`` hook of each of the task's sensors that has one (the spectrogram's bake) on
+    the scenes ``refs``, here, once: the trainer calls it before it starts its env workers."""
+    groups = _split(task_name, kw)
+    hooks = [(info, o) for o in groups.values() for info in _registered_for(o) if info.prepare is not None]
+    if hooks:
+        bundles = list(load_scenes("apartment", groups["scene"], groups["episodes"], refs=refs).values())
+        for info, o in hooks:
+            info.prepare(o, bundles, progress=progress)
+
+
+def _registered_for(options: OptionGroup) -> list[SensorInfo]:
+    try:
+        return [sensor_for(options)]
+    except LookupError:
+        return []  # not a sensor's group (scene, episodes, ...)
 
 
 def make(domain: str, task_name: str, kw: dict, env_kw: dict) -> Environment:
-    """Call the registered factory of ``task_name``."""
-    return TASKS[task_name](domain, kw, env_kw)
+    """Call the registered factory of ``task_name`` with ``kw`` split into its option groups."""
+    return TASKS[task_name](domain, **_split(task_name, kw), environment_kwargs=env_kw)
 
 
 # ---------------------------------------------------------------------- the tasks
 @TASKS.add("depth", "gps", "reference_table_1")
-def pointgoal(domain: str, kw: dict, env_kw: dict) -> Environment:
+def pointgoal(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+              energy: EnergyOptions, depth: DepthOptions, environment_kwargs: dict | None = None) -> Environment:
     """PointGoal: depth + GPS/compass (reference paper Table 1)."""
-    return build_environment(domain, kw, env_kw, name="pointgoal", depth=True, audio=False)
+    return navigation_env(domain, "pointgoal", scene, episodes, reward, energy, [depth], environment_kwargs)
 
 
 @TASKS.add("audio", "gps", "reference_table_1")
-def audiopointgoal_blind(domain: str, kw: dict, env_kw: dict) -> Environment:
+def audiopointgoal_blind(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                         energy: EnergyOptions, audio: AudioOptions,
+                         environment_kwargs: dict | None = None) -> Environment:
     """AudioPointGoal-Blind: spectrogram + GPS/compass, no depth rendered at all (reference paper Table 1)."""
-    return build_environment(domain, kw, env_kw, name="audiopointgoal_blind", depth=False, audio=True)
+    return navigation_env(domain, "audiopointgoal_blind", scene, episodes, reward, energy, [audio], environment_kwargs)
 
 
 @TASKS.add("depth", "audio", "gps", "reference_table_1", "reference_table_2")
-def audiopointgoal(domain: str, kw: dict, env_kw: dict) -> Environment:
+def audiopointgoal(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                   energy: EnergyOptions, depth: DepthOptions, audio: AudioOptions,
+                   environment_kwargs: dict | None = None) -> Environment:
     """AudioPointGoal: depth + spectrogram + GPS/compass (the reference paper's Tables 1 and 2)."""
-    return build_environment(domain, kw, env_kw, name="audiopointgoal", depth=True, audio=True)
+    return navigation_env(domain, "audiopointgoal", scene, episodes, reward, energy, [depth, audio],
+                          environment_kwargs)
 
 
 @TASKS.add("depth", "audio")
-def audiogoal(domain: str, kw: dict, env_kw: dict) -> Environment:
+def audiogoal(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+              energy: EnergyOptions, depth: DepthOptions, audio: AudioOptions,
+              environment_kwargs: dict | None = None) -> Environment:
     """AudioGoal: depth + spectrogram, no GPS (SoundSpaces' main task)."""
-    return build_environment(domain, kw, env_kw, name="audiogoal", depth=True, audio=True, gps=False)
+    return navigation_env(domain, "audiogoal", scene, episodes, reward, energy, [depth, audio], environment_kwargs,
+                          gps=False)
 
 
 @TASKS.add("depth", "audio", "gps", "gated", "reference_table_2")
-def audiopointgoal_sparse(domain: str, kw: dict, env_kw: dict) -> Environment:
-    """AudioPointGoal-Sparse, naive agent: depth only when ``step % depth_period == 0`` (seed T = 2, 5)."""
-    kw = {"depth_period": 5, **kw}
-    return build_environment(domain, kw, env_kw, name="audiopointgoal_sparse", depth=True, audio=True,
-                             gate_mode="periodic")
+def audiopointgoal_sparse(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                          energy: EnergyOptions, depth: DepthOptions, audio: AudioOptions,
+                          gate: GateOptions = GateOptions(depth_period=5),
+                          environment_kwargs: dict | None = None) -> Environment:
+    """AudioPointGoal-Sparse, naive agent: depth only when ``step % depth_period == 0`` (reference paper T = 2, 5)."""
+    return navigation_env(domain, "audiopointgoal_sparse", scene, episodes, reward, energy, [depth, audio],
+                          environment_kwargs, gate=gate, gate_mode="periodic")
 
 
 @TASKS.add("depth", "audio", "gps", "gated", "scheduled", "reference_table_2")
-def audiopointgoal_scheduled(domain: str, kw: dict, env_kw: dict) -> Environment:
+def audiopointgoal_scheduled(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                             energy: EnergyOptions, depth: DepthOptions, audio: AudioOptions, gate: GateOptions,
+                             environment_kwargs: dict | None = None) -> Environment:
     """AudioPointGoal-Sparse, learned switch: 8 actions, 4-7 = 0-3 + depth on for the next observation.
 
     Reward as audiopointgoal plus ``depth_penalty`` (-0.3) on each step that turns depth on. The
     first observation of an episode carries depth when ``first_depth_on`` (default True, as the
     reference paper's code did implicitly); it counts in the on-rate either way.
     """
-    return build_environment(domain, kw, env_kw, name="audiopointgoal_scheduled", depth=True, audio=True,
-                             gate_mode="requested", scheduled=True)
+    return navigation_env(domain, "audiopointgoal_scheduled", scene, episodes, reward, energy, [depth, audio],
+                          environment_kwargs, gate=gate, gate_mode="requested", scheduled=True)
 
 
 @TASKS.add("depth", "gps", "gated")
-def pointgoal_sparse(domain: str, kw: dict, env_kw: dict) -> Environment:
+def pointgoal_sparse(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                     energy: EnergyOptions, depth: DepthOptions, gate: GateOptions = GateOptions(depth_period=5),
+                     environment_kwargs: dict | None = None) -> Environment:
     """PointGoal with periodic depth (no audio): isolates what sparse depth costs a visual agent."""
-    kw = {"depth_period": 5, **kw}
-    return build_environment(domain, kw, env_kw, name="pointgoal_sparse", depth=True, audio=False,
-                             gate_mode="periodic")
+    return navigation_env(domain, "pointgoal_sparse", scene, episodes, reward, energy, [depth], environment_kwargs,
+                          gate=gate, gate_mode="periodic")
 
 
 @TASKS.add("depth", "gps", "gated", "scheduled")
-def pointgoal_scheduled(domain: str, kw: dict, env_kw: dict) -> Environment:
+def pointgoal_scheduled(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                        energy: EnergyOptions, depth: DepthOptions, gate: GateOptions,
+                        environment_kwargs: dict | None = None) -> Environment:
     """PointGoal with the learned depth switch (8 actions), no audio."""
-    return build_environment(domain, kw, env_kw, name="pointgoal_scheduled", depth=True, audio=False,
-                             gate_mode="requested", scheduled=True)
+    return navigation_env(domain, "pointgoal_scheduled", scene, episodes, reward, energy, [depth],
+                          environment_kwargs, gate=gate, gate_mode="requested", scheduled=True)
+

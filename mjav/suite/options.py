@@ -1,77 +1,31 @@
-"""The navigation tasks' options as one declarative table: name, default, what is allowed.
+"""The navigation tasks' option groups: scene, episodes, reward, energy and gate.
 
-:func:`validate_options` checks every option's type and range when a task is built, before any
-scene is generated or baked (a typo in ``sound`` used to surface after a 153 s acoustic bake), and
-refuses in one line naming the option, its value and what is allowed. Each spec carries a
-``group`` (depth, audio, episodes, reward, energy, scene) so the options can later move into small
-frozen dataclasses whose ``__post_init__`` runs the same checks.
+Each group is a small frozen dataclass (:class:`mjav.options.OptionGroup`) whose ``__post_init__``
+checks every option's type and range, so a task is refused before any scene is generated or baked (a
+typo in ``sound`` used to surface after a 153 s acoustic bake), in one line naming the task, the option,
+its value and what is allowed. The sensors' own groups live with their sensors (``DepthOptions`` in
+:mod:`mjav.sensors.depth`, ``AudioOptions`` in :mod:`mjav.sensors.spectrogram`, ...). A task factory
+takes the groups it uses as parameters (``mjav.suite.navigation_tasks``), so its signature is its
+option list and a key none of them takes fails with that task's own list.
 """
 from __future__ import annotations
 
-import dataclasses
-import math
-import os
-from typing import Any, Callable, Mapping
-
-import numpy as np
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 from mjav.errors import TaskOptionError
+from mjav.options import OptionGroup, OptionSpec, _is_int, choice, flag, integer, option, optional, path_like, real
+from mjav.sensors.depth import DepthOptions
+from mjav.sensors.spectrogram import AudioOptions
 
-
-@dataclasses.dataclass(frozen=True)
-class OptionSpec:
-    """One task option: its default, a predicate on values, and the allowed values in words."""
-
-    name: str
-    default: Any
-    check: Callable[[Any], bool]
-    allowed: str
-    group: str
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-
-def _is_real(v: Any) -> bool:
-    return (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-            and math.isfinite(float(v)))
-
-
-def integer(lo: int, hi: int | None = None) -> tuple[Callable[[Any], bool], str]:
-    """An int in [lo, hi]."""
-    return (lambda v: _is_int(v) and lo <= v and (hi is None or v <= hi),
-            f"an integer >= {lo}" + (f" and <= {hi}" if hi is not None else ""))
-
-
-def real(lo: float | None = None, hi: float | None = None, lo_open: bool = False) -> tuple[Callable, str]:
-    """A finite number in (lo or [lo, hi]."""
-    def ok(v: Any) -> bool:
-        return _is_real(v) and (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
-
-    bounds = ([f"{'>' if lo_open else '>='} {lo}"] if lo is not None else []) + ([f"<= {hi}"] if hi is not None else [])
-    return ok, "a finite number" + (" " + " and ".join(bounds) if bounds else "")
-
-
-def choice(*values: Any) -> tuple[Callable[[Any], bool], str]:
-    """One of ``values``."""
-    return (lambda v: isinstance(v, (str, type(None), bool)) and v in values,
-            "one of " + ", ".join(repr(v) for v in values))
-
-
-def optional(spec: tuple[Callable, str]) -> tuple[Callable[[Any], bool], str]:
-    """None or ``spec``."""
-    return (lambda v: v is None or spec[0](v)), f"None or {spec[1]}"
-
-
-def _path_like(v: Any) -> bool:
-    return isinstance(v, (str, os.PathLike)) and str(v) != ""
+__all__ = ["COMMON_OPTIONS", "EnergyOptions", "EpisodeOptions", "GATED_OPTIONS", "GateOptions", "OptionSpec",
+           "RewardOptions", "SceneOptions", "defaults"]
 
 
 def _scene_ref(v: Any) -> bool:
     from mjav.scenes.scene import Scene
 
-    return _path_like(v) or isinstance(v, Scene)
+    return path_like(v) or isinstance(v, Scene)
 
 
 def _scene_option(v: Any) -> bool:
@@ -80,77 +34,99 @@ def _scene_option(v: Any) -> bool:
     return v is None or _scene_ref(v)
 
 
-def _sound_option(v: Any) -> bool:
-    from mjav.sensors.audio import sound_names
-
-    if isinstance(v, np.ndarray):  # BinauralAudio plays a 1-D float array too
-        return v.ndim == 1 and v.size > 0 and np.issubdtype(v.dtype, np.number) and bool(np.isfinite(v).all())
-    return isinstance(v, str) and v in sound_names()
-
-
-def _sound_allowed() -> str:
-    from mjav.sensors.audio import sound_names
-
-    return "a shipped sound: " + ", ".join(sound_names()) + " (or a finite 1-D array of 16 kHz samples)"
-
-
 def _mapping_of_ints(v: Any) -> bool:
     return isinstance(v, Mapping) and all(isinstance(k, str) and _is_int(n) and n >= 0 for k, n in v.items())
 
 
-def _depth_noise(v: Any) -> bool:
-    from mjav.sensors.depth import DepthNoise
-
-    return v is None or isinstance(v, (DepthNoise, Mapping))
+_PATH = (lambda v: v is None or path_like(v))
 
 
-# receiver_spacing: the bake grows with 1/spacing^2 (0.5 m: room_0's 67 receivers); below 0.25 m
-# (4x the receivers) a bake takes tens of minutes, and 0 put a receiver in every 5 cm grid cell.
-_S = OptionSpec
-COMMON_OPTIONS: tuple[OptionSpec, ...] = (
-    _S("scene", None, _scene_option, "None, a catalog name, a scene folder, a Scene, or a non-empty list of them",
-       "scene"),
-    _S("split", "train", *choice("train", "val", "test"), "scene"),
-    _S("path", None, lambda v: v is None or _path_like(v), "None or a mesh file path", "scene"),
-    _S("up_axis", "z", *choice("x", "y", "z", "-x", "-y", "-z"), "scene"),
-    _S("scale", 1.0, *real(0.0, lo_open=True), "scene"),
-    _S("seed", 0, *integer(0), "episodes"),
-    _S("episode_sampling", None, *choice(None, "random", "fixed"), "episodes"),
-    _S("num_episodes", 1000, *integer(1), "episodes"),
-    _S("episode_offset", 0, *integer(0), "episodes"),
-    _S("episode_stride", 1, *integer(1), "episodes"),
-    _S("episodes_path", None, lambda v: v is None or _path_like(v), "None or a file path", "episodes"),
-    _S("max_steps", 500, *integer(1), "episodes"),
-    _S("num_goals", 48, *integer(1), "episodes"),
-    _S("min_geodesic", 1.0, *real(0.0), "episodes"),
-    _S("max_geodesic", 12.0, *real(0.0, lo_open=True), "episodes"),
-    _S("success_distance", 0.2, *real(0.0, lo_open=True), "reward"),
-    _S("slack_reward", -0.01, *real(), "reward"),
-    _S("success_reward", 10.0, *real(), "reward"),
-    _S("depth_size", 128, *integer(1, 2048), "depth"),
-    _S("depth_noise", None, _depth_noise, "None, a DepthNoise or a dict of its fields", "depth"),
-    # with the episode id it seeds each episode's depth noise, the same in every env
-    _S("depth_noise_seed", 0, *integer(0), "depth"),
-    _S("energy_profile", None, lambda v: v is None or _path_like(v), "None, a shipped profile name or a YAML path",
-       "energy"),
-    _S("encoder_flops", None, lambda v: v is None or _mapping_of_ints(v), "None or a dict sensor -> FLOPs (int >= 0)",
-       "energy"),
-    _S("energy_budget", None, *optional(real(0.0, lo_open=True)), "energy"),
-    _S("energy_budget_scope", "depth", *choice("depth", "total"), "energy"),
-    _S("energy_reward_scale", 0.0, *real(), "energy"),  # reward += scale * joules: negative prices energy
-    _S("sound", "telephone", _sound_option, "", "audio"),
-    _S("receiver_spacing", 0.5, *real(0.25, 5.0), "audio"),
-    _S("heading_bin_deg", 2.0, *real(0.0, 360.0, lo_open=True), "audio"),
-    _S("head", "spherical", *choice("spherical", "kemar", "none", "omni"), "audio"),
-    _S("audio_output", "spectrogram", *choice("spectrogram", "waveform"), "audio"),
-    _S("audio_seed", 0, *integer(0), "audio"),
-    _S("spectrogram_table", "auto", *choice("auto", "bake", "off"), "audio"),
-)
-GATED_OPTIONS: tuple[OptionSpec, ...] = (
-    _S("depth_period", 1, *integer(1), "depth"),
-    _S("depth_penalty", -0.3, *real(), "reward"),
-    _S("first_depth_on", True, lambda v: isinstance(v, (bool, np.bool_)), "True or False", "depth"),
-)
+@dataclass(frozen=True)
+class SceneOptions(OptionGroup):
+    """Which scenes: a catalog split, named scenes, or an imported mesh (the ``scan`` domain)."""
+
+    group = "scene"
+    scene: Any = option(None, (_scene_option, "None, a catalog name, a scene folder, a Scene, or a non-empty list of them"))
+    split: str = option("train", choice("train", "val", "test"))
+    path: Any = option(None, (_PATH, "None or a mesh file path"))
+    up_axis: str = option("z", choice("x", "y", "z", "-x", "-y", "-z"))
+    scale: float = option(1.0, real(0.0, lo_open=True))
+
+
+@dataclass(frozen=True)
+class EpisodeOptions(OptionGroup):
+    """How episodes are drawn (random or a fixed set), their goals and their length."""
+
+    group = "episodes"
+    seed: int = option(0, integer(0))
+    episode_sampling: str | None = option(None, choice(None, "random", "fixed"))
+    num_episodes: int = option(1000, integer(1))
+    episode_offset: int = option(0, integer(0))
+    episode_stride: int = option(1, integer(1))
+    episodes_path: Any = option(None, (_PATH, "None or a file path"))
+    max_steps: int = option(500, integer(1))
+    num_goals: int = option(48, integer(1))
+    min_geodesic: float = option(1.0, real(0.0))
+    max_geodesic: float = option(12.0, real(0.0, lo_open=True))
+
+    def check_together(self) -> None:
+        if self.max_geodesic <= self.min_geodesic:
+            raise TaskOptionError(f"option max_geodesic={self.max_geodesic!r} must exceed "
+                                  f"min_geodesic={self.min_geodesic!r}")
+
+
+@dataclass(frozen=True)
+class RewardOptions(OptionGroup):
+    """Reward constants (reference paper §3.1 values)."""
+
+    group = "reward"
+    success_distance: float = option(0.2, real(0.0, lo_open=True))
+    slack_reward: float = option(-0.01, real())
+    success_reward: float = option(10.0, real())
+
+
+@dataclass(frozen=True)
+class EnergyOptions(OptionGroup):
+    """The energy account: profile, encoder FLOPs, an optional budget and an energy price in the reward.
+
+    The account is built unless ``energy_account=False`` (every task reports energy by default: the
+    Gymnasium info, the scripted baselines, the notebooks and ``mjav-eval`` read it); a budget or an
+    energy reward with ``energy_account=False`` is refused. ``energy_budget_scope`` is ``"total"`` or
+    the sensor whose camera/microphone energy and encoder FLOPs the budget counts (default depth).
+    """
+
+    group = "energy"
+    energy_account: bool = option(True, flag())
+    energy_profile: Any = option(None, (_PATH, "None, a shipped profile name or a YAML path"))
+    encoder_flops: Mapping[str, int] | None = option(
+        None, (lambda v: v is None or _mapping_of_ints(v), "None or a dict sensor -> FLOPs (int >= 0)"))
+    energy_budget: float | None = option(None, optional(real(0.0, lo_open=True)))
+    energy_budget_scope: str = option("depth", (lambda v: isinstance(v, str) and v != "",
+                                                "'total' or a sensor's name (e.g. 'depth')"))
+    energy_reward_scale: float = option(0.0, real())  # reward += scale * joules: negative prices energy
+
+    def check_together(self) -> None:
+        if not self.energy_account:
+            asked = [n for n, v in (("energy_budget", self.energy_budget), ("energy_reward_scale",
+                                    self.energy_reward_scale or None), ("energy_profile", self.energy_profile))
+                     if v is not None]
+            if asked:
+                raise TaskOptionError(f"option energy_account=False cannot be given with {asked[0]}: "
+                                      "that option needs the energy account")
+
+
+@dataclass(frozen=True)
+class GateOptions(OptionGroup):
+    """A gated sensor (``gated_sensor``, default depth): its period (periodic gate), whether the first
+    observation carries it (requested gate) and the reward for turning it on (scheduled tasks).
+
+    The names say depth, the default gated sensor, as every config and checkpoint carries them."""
+
+    group = "gate"
+    gated_sensor: str = option("depth", (lambda v: isinstance(v, str) and v != "", "a sensor's name"))
+    depth_period: int = option(1, integer(1))
+    depth_penalty: float = option(-0.3, real())
+    first_depth_on: bool = option(True, flag())
 
 
 def defaults(specs: tuple[OptionSpec, ...]) -> dict[str, Any]:
@@ -158,30 +134,8 @@ def defaults(specs: tuple[OptionSpec, ...]) -> dict[str, Any]:
     return {s.name: s.default for s in specs}
 
 
-def validate_options(kw: Mapping[str, Any], specs: tuple[OptionSpec, ...], task: str) -> dict[str, Any]:
-    """``kw`` merged over the defaults of ``specs``, after checking every option.
-
-    Raises TaskOptionError (a ValueError and a TypeError) naming the task, the option, its value
-    and what is allowed: for unknown names, wrong types, out-of-range values and inconsistent pairs.
-    """
-    by_name = {s.name: s for s in specs}
-    unknown = sorted(set(kw) - set(by_name))
-    if unknown:
-        raise TaskOptionError(f"task {task!r}: unknown task_kwargs {unknown}; it takes {sorted(by_name)}")
-    for name, value in kw.items():
-        spec = by_name[name]
-        if not spec.check(value):
-            allowed = spec.allowed or (_sound_allowed() if name == "sound" else "")
-            raise TaskOptionError(f"task {task!r}: option {name}={value!r} is not allowed; it must be {allowed}")
-    merged = {**defaults(specs), **kw}
-    if merged["max_geodesic"] <= merged["min_geodesic"]:
-        raise TaskOptionError(f"task {task!r}: option max_geodesic={merged['max_geodesic']!r} must exceed "
-                              f"min_geodesic={merged['min_geodesic']!r}")
-    if isinstance(merged["depth_noise"], Mapping):
-        from mjav.sensors.depth import DepthNoise
-
-        fields = {f.name for f in dataclasses.fields(DepthNoise)}
-        if set(merged["depth_noise"]) - fields:
-            raise TaskOptionError(f"task {task!r}: option depth_noise has unknown fields "
-                                  f"{sorted(set(merged['depth_noise']) - fields)}; DepthNoise takes {sorted(fields)}")
-    return merged
+#: every option an ungated task may take (what a task takes is its factory's groups)
+COMMON_OPTIONS: tuple[OptionSpec, ...] = (SceneOptions.specs() + EpisodeOptions.specs() + RewardOptions.specs()
+                                          + DepthOptions.specs() + EnergyOptions.specs() + AudioOptions.specs())
+#: the options of a gate
+GATED_OPTIONS: tuple[OptionSpec, ...] = GateOptions.specs()

@@ -1,0 +1,157 @@
+"""The spectrogram sensor of the audio tasks: a scene's acoustic bake, heard by the robot's head.
+
+Sound sources are the scene's goal candidates (``Episode.goal_index`` is the source index), and
+receivers the navigable lattice, so one bake per scene serves every episode. Bakes are cached by
+content; the registration's ``prepare`` bakes ahead (the trainer calls it in its main process before it
+starts the environment workers, so they only read the cache instead of each baking the same scene).
+The acoustic engine (:mod:`mjav.sensors.audio`, :mod:`mjav.acoustics`) is imported only when heard.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import dm_env
+import numpy as np
+
+from mjav.options import OptionGroup, choice, integer, option, real
+from mjav.paths import ASSETS_DIR
+from mjav.sensors.registry import EncoderDefaults, SensorEnergy, SensorInfo, register_sensor
+
+#: spectrogram_table options: use a baked table if there is one, bake it when missing, never use one
+TABLE_MODES = ("auto", "bake", "off")
+
+
+def scene_acoustics(bundle, spacing: float = 0.5, params=None, progress: bool = True):
+    """The (cached) acoustic bake of a scene bundle: goal candidates x receiver lattice."""
+    from mjav.acoustics.bake import AcousticParams, bake, scene_points
+
+    params = params or AcousticParams()
+    sources, ears = scene_points(bundle.scene, spacing, params, grid=bundle.navgrid, goals=bundle.goals)
+    # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
+    # or an unguarded script bakes in parallel too
+    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=2)
+
+
+class SpectrogramSensor:
+    """Binaural spectrogram (65, 26, 2) — or the raw waveform (2, 16000) — at the robot's pose."""
+
+    def __init__(self, physics, sound: str = "telephone", output: str = "spectrogram", spacing: float = 0.5,
+                 heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0, table: str = "auto") -> None:
+        from mjav.sensors.audio import BinauralAudio
+
+        if output not in ("spectrogram", "waveform"):
+            raise ValueError(f"audio_output must be 'spectrogram' or 'waveform', got {output!r}")
+        if table not in TABLE_MODES:
+            raise ValueError(f"spectrogram_table must be one of {TABLE_MODES}, got {table!r}")
+        self.name = "spectrogram"
+        self.output = output
+        self.table_mode = table
+        self.audio = BinauralAudio(scene_acoustics(physics.bundle, spacing), sound, head=head,
+                                   heading_bin_deg=heading_bin_deg, seed=seed)
+        self._sound = sound
+        self._tables: dict[str, object] = {}  # sound key -> its table or None
+        self._attach_table()
+        self.source = 0
+
+    def _attach_table(self) -> None:
+        if self.output != "spectrogram" or self.table_mode == "off":
+            return
+        key = self.audio.sound_key
+        if key not in self._tables:
+            from mjav.sensors.spectrogram_table import spectrogram_table
+
+            self._tables[key] = spectrogram_table(self.audio, build=self.table_mode == "bake", progress=False)
+        self.audio.table = self._tables[key]
+
+    def set_episode(self, episode) -> None:
+        self.source = int(episode.goal_index)
+        if episode.sound != self._sound:
+            self.audio.set_sound(episode.sound)
+            self._sound = episode.sound
+            self._attach_table()
+
+    def observation_spec(self) -> dm_env.specs.Array:
+        return _spec(self.output)
+
+    def observe(self, physics) -> np.ndarray:
+        x, y, yaw = physics.robot_pose()
+        if self.output == "spectrogram":
+            return self.audio.spectrogram(self.source, (x, y), yaw)
+        return self.audio.waveform(self.source, (x, y), yaw)
+
+
+def _spec(output: str) -> dm_env.specs.Array:
+    shape = (65, 26, 2) if output == "spectrogram" else (2, 16000)
+    return dm_env.specs.Array(shape, np.float32, name="spectrogram")
+
+
+# ---------------------------------------------------------------------- registration
+def _sound_names() -> list[str]:
+    return sorted(p.stem for p in (ASSETS_DIR / "sounds").glob("*.wav"))  # as mjav.sensors.audio.sound_names
+
+
+def _sound_option(v: Any) -> bool:
+    if isinstance(v, np.ndarray):  # BinauralAudio plays a 1-D float array too
+        return v.ndim == 1 and v.size > 0 and np.issubdtype(v.dtype, np.number) and bool(np.isfinite(v).all())
+    return isinstance(v, str) and v in _sound_names()
+
+
+def _sound_allowed() -> str:
+    return "a shipped sound: " + ", ".join(_sound_names()) + " (or a finite 1-D array of 16 kHz samples)"
+
+
+@dataclass(frozen=True)
+class AudioOptions(OptionGroup):
+    """Options of the spectrogram sensor: the sound, the bake's receiver lattice, the head, the output."""
+
+    group = "audio"
+    sound: Any = option("telephone", (_sound_option, _sound_allowed))
+    # the bake grows with 1/spacing^2 (0.5 m: room_0's 67 receivers); below 0.25 m (4x the receivers) a
+    # bake takes tens of minutes, and 0 put a receiver in every 5 cm grid cell
+    receiver_spacing: float = option(0.5, real(0.25, 5.0))
+    heading_bin_deg: float = option(2.0, real(0.0, 360.0, lo_open=True))
+    head: str = option("spherical", choice("spherical", "kemar", "none", "omni"))
+    audio_output: str = option("spectrogram", choice("spectrogram", "waveform"))
+    audio_seed: int = option(0, integer(0))
+    spectrogram_table: str = option("auto", choice(*TABLE_MODES))
+
+    def table_key(self) -> dict | None:
+        """What the spectrogram table of these options is keyed by, when ``spectrogram_table="bake"``
+        asks to bake it ahead (a table is only used for the spectrogram of a shipped sound)."""
+        if self.spectrogram_table == "bake" and self.audio_output == "spectrogram" and isinstance(self.sound, str):
+            return {"sound": self.sound, "head": self.head, "heading_bin_deg": self.heading_bin_deg,
+                    "seed": self.audio_seed}
+        return None
+
+
+def _make(o: AudioOptions, physics) -> SpectrogramSensor:
+    return SpectrogramSensor(physics, o.sound, o.audio_output, o.receiver_spacing, o.heading_bin_deg, o.head,
+                             o.audio_seed, o.spectrogram_table)
+
+
+def prepare_bundles(o: AudioOptions, bundles: list, progress: bool = True, num_workers: int = 2) -> list:
+    """Bake every bundle's acoustics ahead and, when ``o`` asks for it, its spectrogram table, verified in
+    full (rebuilt if corrupt). Returns the tables (empty unless ``spectrogram_table="bake"``)."""
+    from mjav.sensors.audio import BinauralAudio
+    from mjav.sensors.spectrogram_table import spectrogram_table
+
+    table, tables = o.table_key(), []
+    for bundle in bundles:
+        acoustics = scene_acoustics(bundle, o.receiver_spacing, progress=progress)
+        if table is not None:
+            audio = BinauralAudio(acoustics, table["sound"], head=table["head"],
+                                  heading_bin_deg=table["heading_bin_deg"], seed=table["seed"], cache_size=1)
+            tables.append(spectrogram_table(audio, build=True, verify="full", num_workers=num_workers,
+                                            progress=progress))
+    return tables
+
+
+SPECTROGRAM = register_sensor(SensorInfo(
+    name="spectrogram", options=AudioOptions, make=_make, spec=lambda o: _spec(o.audio_output),
+    modality="image", label="Audio", prepare=prepare_bundles,
+    energy=SensorEnergy("2x TDK InvenSense ICS-43434 I2S MEMS microphones at 3.3 V", 0.003234, 0.0000792, 0.0015,
+                        None, "the jetson_orin_nano profile's figures (assets/energy/jetson_orin_nano.yaml)"),
+    # the small layout for inputs under 30 bins on a side (the 26 time bins), the large one otherwise
+    encoder=EncoderDefaults(layout=((8, 4, 3), (4, 2, 1)), small_layout=((5, 3, 3), (2, 2, 1))),
+))
