@@ -19,6 +19,7 @@ from mjav.scenes.episodes import EpisodeParams
 from mjav.sensors.depth import DepthOptions
 from mjav.sensors.gate import SensorGate
 from mjav.sensors.registry import SensorInfo, sensor_for
+from mjav.sensors.rgb import RGBOptions
 from mjav.sensors.spectrogram import AudioOptions
 from mjav.suite.base import Environment
 from mjav.suite.episode_source import FixedEpisodes, RandomEpisodes, fixed_episode_set
@@ -272,3 +273,10 @@ def pointgoal_scheduled(domain: str, scene: SceneOptions, episodes: EpisodeOptio
     return navigation_env(domain, "pointgoal_scheduled", scene, episodes, reward, energy, [depth],
                           environment_kwargs, gate=gate, gate_mode="requested", scheduled=True)
 
+
+
+@TASKS.add("rgb", "gps")
+def rgb_pointgoal(domain: str, scene: SceneOptions, episodes: EpisodeOptions, reward: RewardOptions,
+                  energy: EnergyOptions, rgb: RGBOptions, environment_kwargs: dict | None = None) -> Environment:
+    """RGB PointGoal: the robot camera's colour image (64^2 by default) + GPS/compass."""
+    return navigation_env(domain, "rgb_pointgoal", scene, episodes, reward, energy, [rgb], environment_kwargs)
