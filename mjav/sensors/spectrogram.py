@@ -4,7 +4,7 @@ Sound sources are the scene's goal candidates (``Episode.goal_index`` is the sou
 receivers the navigable lattice, so one bake per scene serves every episode. Bakes are cached by
 content; the registration's ``prepare`` bakes ahead (the trainer calls it in its main process before it
 starts the environment workers, so they only read the cache instead of each baking the same scene).
-The acoustic engine (:mod:`mjav.sensors.audio`, :mod:`mjav.acoustics`) is imported only when heard.
+The binaural engine (:mod:`mjav.sensors.audio`) is imported only when heard.
 """
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from typing import Any
 import dm_env
 import numpy as np
 
+from mjav.acoustics.bake import AcousticParams, bake, scene_points  # 37 ms after mjav.suite: the tracer's code only
 from mjav.options import OptionGroup, choice, integer, option, real
 from mjav.paths import ASSETS_DIR
 from mjav.sensors.registry import EncoderDefaults, SensorEnergy, SensorInfo, register_sensor
@@ -24,8 +25,6 @@ TABLE_MODES = ("auto", "bake", "off")
 
 def scene_acoustics(bundle, spacing: float = 0.5, params=None, progress: bool = True):
     """The (cached) acoustic bake of a scene bundle: goal candidates x receiver lattice."""
-    from mjav.acoustics.bake import AcousticParams, bake, scene_points
-
     params = params or AcousticParams()
     sources, ears = scene_points(bundle.scene, spacing, params, grid=bundle.navgrid, goals=bundle.goals)
     # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
