@@ -188,3 +188,15 @@ def test_the_scripted_policy_table_is_the_make_policy_names() -> None:
 
     assert SCRIPTED == tuple(SCRIPTED_POLICIES) == ("random", "forward", "greedy", "scheduler")
     assert all(type(make_policy(name)).__name__ for name in SCRIPTED)
+
+
+def test_the_trainers_pre_bake_runs_the_tasks_sensors_prepare_hooks(two_rooms, monkeypatch) -> None:
+    from mjav.sensors import spectrogram
+    from mjav.suite.navigation_tasks import prepare_task
+
+    baked = []
+    monkeypatch.setattr(spectrogram, "scene_acoustics", lambda bundle, spacing, **kw: baked.append((bundle, spacing)))
+    prepare_task("pointgoal", {"depth_size": 16}, [two_rooms])
+    assert baked == []  # no sensor of pointgoal has a prepare hook
+    prepare_task("audiopointgoal_blind", {"receiver_spacing": 1.0, "num_goals": 6}, [two_rooms])
+    assert [(b.scene.name, s, len(b.goals)) for b, s in baked] == [("two_rooms", 1.0, 6)]

@@ -92,12 +92,12 @@ def energy_for(energy: EnergyOptions, sensors: Mapping[str, tuple[SensorInfo, Op
                           vector_dim=vector_dim, num_actions=num_actions)
 
 
-def load_scenes(domain: str, scene: SceneOptions, episodes: EpisodeOptions, refs: list | None = None) -> dict:
-    """Scene name -> bundle (scene, grid, goals) of the task's scenes (``refs``: these instead)."""
+def load_scenes(refs: list, episodes: EpisodeOptions) -> dict:
+    """Scene name -> bundle (scene, grid, goals) of the scenes ``refs`` (``_scene_refs`` of a domain)."""
     params = EpisodeParams(min_geodesic=episodes.min_geodesic, max_geodesic=episodes.max_geodesic,
                            num_goals=episodes.num_goals)
     bundles = {}
-    for ref in _scene_refs(domain, scene.as_kwargs()) if refs is None else refs:
+    for ref in refs:
         bundle = scene_bundle(ref, episode_params=params)
         bundles[bundle.scene.name] = bundle
     return bundles
@@ -148,7 +148,8 @@ def navigation_env(domain: str, name: str, scene: SceneOptions, episodes: Episod
                           reward=reward_for(reward, gate), max_steps=episodes.max_steps,
                           energy=energy_for(energy, by_name, gps, gate_mode is not None, num_actions),
                           energy_reward_scale=energy.energy_reward_scale)
-    scenes = load_scenes(domain, scene, episodes)  # after every option and the energy profile are checked
+    # after every option and the energy profile are checked
+    scenes = load_scenes(_scene_refs(domain, scene.as_kwargs()), episodes)
     return Environment(task, physics_for(scenes, build, controller), episodes_for(scenes, scene, episodes))
 
 
@@ -181,7 +182,7 @@ def prepare_task(task_name: str, kw: dict | None, refs: list, progress: bool = T
     groups = _split(task_name, kw)
     hooks = [(info, o) for o in groups.values() for info in _registered_for(o) if info.prepare is not None]
     if hooks:
-        bundles = list(load_scenes("apartment", groups["scene"], groups["episodes"], refs=refs).values())
+        bundles = list(load_scenes(refs, groups["episodes"]).values())
         for info, o in hooks:
             info.prepare(o, bundles, progress=progress)
 
