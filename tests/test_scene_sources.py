@@ -170,11 +170,12 @@ def test_bake_cli_lists_a_split_and_any_domain_through_the_registry(monkeypatch,
 
 def test_trainer_prebakes_the_scenes_its_domain_lists(monkeypatch, registered, open_room):
     """The trainer pre-baked only the "apartment" domain; now what the registry lists for any domain."""
-    import mjav.suite.audio
+    import mjav.suite.navigation_tasks
     from mjav.rl.training import prepare_scenes
 
     calls = []
-    monkeypatch.setattr(mjav.suite.audio, "prepare_task_audio", lambda scenes, kw: calls.append((scenes, kw)))
+    monkeypatch.setattr(mjav.suite.navigation_tasks, "prepare_task",
+                        lambda task, kw, scenes: calls.append((scenes, kw)))
     registered("boxes", lambda options: [dataclasses.replace(open_room, name=f"boxes_{options['split']}")])
     env = {"domain": "boxes", "task": "audiopointgoal", "scenes": None, "task_kwargs": {"num_goals": 8}}
     prepare_scenes({"env": env}, "val")
@@ -185,9 +186,7 @@ def test_trainer_prebakes_the_scenes_its_domain_lists(monkeypatch, registered, o
     from mjav.scenes.catalog import scene_names
 
     assert calls[-1][0] == scene_names("test")
-    n = len(calls)
-    prepare_scenes({"env": {**env, "task": "pointgoal"}}, "train")  # no audio: nothing to bake
-    assert len(calls) == n
+    # which sensors' prepare hooks run (none for pointgoal): test_train's prepare-hook test
 
 
 def _fake_entry_points(monkeypatch, tmp_path, body: str, value: str = "mjav_test_plugin:flats"):

@@ -34,21 +34,18 @@ def seed_everything(seed: int) -> None:
 
 
 def prepare_scenes(cfg: dict, split: str) -> None:
-    """Bake the acoustics of an audio task's scenes here, once, before the workers start: the scenes its
-    domain's source lists for the options the env workers pass (``mjav.scenes.sources.scene_refs``)."""
+    """Run the task's sensors' ``prepare`` hooks (an audio task's acoustic bake) here, once, before the
+    workers start (``mjav.suite.navigation_tasks.prepare_task``), on the scenes the domain's source lists
+    for the options the env workers pass (``mjav.scenes.sources.scene_refs``)."""
     from mjav.scenes.sources import scene_refs
-    from mjav.suite import tasks_tagged
-    from mjav.suite.audio import prepare_task_audio
-    from mjav.suite.navigation_tasks import task_options
+    from mjav.suite.navigation_tasks import prepare_task, task_options
 
     e = cfg["env"]
-    if (e["domain"], e["task"]) not in tasks_tagged("audio"):
-        return
     # the options as the env workers' tasks see them (mjav.envs.worker.SuiteEnvFactory, then the defaults)
     options = {**task_options(e["task"], e["task_kwargs"]), "split": split}
     if e["scenes"]:
         options["scene"] = list(e["scenes"])
-    prepare_task_audio(scene_refs(e["domain"], options), e["task_kwargs"])
+    prepare_task(e["task"], e["task_kwargs"], scene_refs(e["domain"], options))
 
 
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,
