@@ -254,7 +254,8 @@ def test_robust_decay_keeps_smooth_fits_and_replaces_runaway_ones():
     sparse[[10, 40, 90, 140, 190], :] = np.array([1.0, 0.6, 0.4, 0.3, 0.2])[:, None]  # five rays: a staircase
     pooled = np.stack([smooth, sparse])
     tau = decay_time(pooled, dt)
-    assert np.all(tau[1] > 1.5 * 0.2)  # the raw fit runs long
+    # the raw fit runs long, or (its curve ends within TRUNCATION_MARGIN_DB of the range) is refused
+    assert np.all(~(tau[1] <= 1.5 * 0.2))
     ref = np.full(6, 0.15)
     out = robust_decay(tau, pooled, ref, dt)
     np.testing.assert_allclose(out[0], tau[0])  # reliable: kept
@@ -272,7 +273,7 @@ def test_reference_decay_replaces_a_band_that_runs_away_from_the_others():
     np.testing.assert_allclose(reference_decay(energy, dt, 0.3), decay_time(energy.sum(0, keepdims=True), dt)[0])
     energy[:, :, 5] = 0.0
     energy[:, [10, 40, 90, 140, 190], 5] = [1.0, 0.6, 0.4, 0.3, 0.2]  # a top band of five late rays: a staircase
-    assert decay_time(energy.sum(0, keepdims=True), dt)[0, 5] > 3 * 0.1  # its raw fit runs away
+    assert not decay_time(energy.sum(0, keepdims=True), dt)[0, 5] <= 3 * 0.1  # its raw fit runs away or is refused
     ref = reference_decay(energy, dt, 0.3)
     assert ref[5] == pytest.approx(ref[4]) and ref[4] == pytest.approx(0.09, rel=0.1)
     assert np.all(reference_decay(np.zeros_like(energy), dt, 0.3) == 0.3)  # nothing recorded: the fallback
@@ -291,3 +292,41 @@ def test_a_bundles_bake_points_are_its_goals_and_lattice_at_source_and_ear_heigh
     assert np.array_equal(seen["src"][:, :2], bundle.goals) and np.allclose(seen["src"][:, 2], z0 + p.source_height)
     assert np.array_equal(seen["rec"][:, :2], bundle.navgrid.sample_points(0.5))
     assert np.allclose(seen["rec"][:, 2], z0 + p.ear_height) and p.ear_height != p.source_height
+
+
+def test_a_lone_late_ray_does_not_set_the_decay():
+    """Furnished frl_apartment_5's kitchen (generator 2): one ray flying level between hard walls held the
+    1 kHz tail at -25 dB from 0.7 s on and the fit read RT60 3.5 s (0.63 s from 20,000 rays). The fit now
+    stops where fewer than MIN_RAY_SUPPORT rays carry the histogram."""
+    from mjav.acoustics.tracer import MIN_RAY_SUPPORT, TailHistogram, fit_late, supported_bins
+
+    dt, t = 0.005, (np.arange(200) + 0.5) * 0.005
+    tau = 0.04  # RT60 0.55 s
+    diffuse = np.exp(-t / tau)
+    lone = np.where(t > 0.3, 10 ** (-2.5) * np.exp(-(t - 0.3) / 2.0), 0.0)  # one ray, almost undamped
+    energy = np.repeat((diffuse + lone)[None, :, None], 6, axis=2).repeat(4, axis=0)  # 4 receivers, 6 bands
+    rays = 3000 * diffuse / (diffuse + lone * 3000)  # many rays early, the lone one late
+    support = np.where(lone > 0, np.maximum(rays, 1.0), 3000.0)
+    assert supported_bins(support, 200) == int(np.flatnonzero(support < MIN_RAY_SUPPORT)[0])
+    h = TailHistogram(energy, np.ones((4, 12)), dt, 0.0, support)
+    fitted = fit_late(h)["late_tau"]
+    np.testing.assert_allclose(fitted, tau, rtol=0.1)
+    unsupported = fit_late(TailHistogram(energy, np.ones((4, 12)), dt, 0.0))["late_tau"]
+    assert np.all(unsupported > 2 * tau)  # without ray statistics the lone ray sets the decay
+
+
+def test_traced_ray_support_counts_the_rays_behind_each_bin():
+    """A closed absorbing shoebox: every early bin is carried by hundreds of rays, and the decay fit
+    uses the bins up to where the survivors thin out."""
+    from mjav.acoustics.geometry import RayEngine as Engine
+    from mjav.acoustics.tracer import MIN_RAY_SUPPORT, supported_bins, trace_tail
+
+    engine = Engine(shoebox((6.0, 4.0, 3.0)), uniform(0.3, 0.5))
+    rec = np.array([[4.2, 2.9, 1.6], [3.0, 2.3, 1.5], [5.0, 1.0, 1.4]])
+    h = trace_tail(engine, SRC, rec, n_rays=1000, max_order=2, radius=0.4, dt=0.005, max_time=0.8, c=C,
+                   air=air_energy_coefficient(), n_sectors=12, step=0.3, energy_floor_db=-60.0,
+                   rng=np.random.default_rng(0))
+    assert h.ray_support.shape == (160,) and h.ray_support.max() <= 1000
+    assert np.median(h.ray_support[4:20]) > 15  # 20-100 ms: many rays cross the three 0.4 m spheres
+    cut = supported_bins(h.ray_support, 160)
+    assert 20 < cut <= 160 and (cut == 160 or h.ray_support[cut] < MIN_RAY_SUPPORT)

@@ -27,6 +27,7 @@ class TailHistogram:
     sectors: np.ndarray  # (R, S) band-summed energy per world azimuth sector of arrival
     dt: float  # bin width, s
     escaped: float  # fraction of the emitted energy lost through gaps in the mesh
+    ray_support: np.ndarray | None = None  # (T,) effective number of rays behind each bin (all receivers)
 
 
 class ReceiverSpheres:
@@ -90,10 +91,12 @@ class _Recorder:
         r = len(spheres.receivers)
         self.hist = np.zeros((r * n_bins, n_bands))
         self.sec = np.zeros(r * n_sectors)
+        self.ray_hist: np.ndarray | None = None  # (rays * T,) band-summed energy per (ray, time bin)
         self.zlo = spheres.receivers[:, 2].min() - spheres.radius
         self.zhi = spheres.receivers[:, 2].max() + spheres.radius
 
-    def add(self, o: np.ndarray, d: np.ndarray, length: np.ndarray, path0: np.ndarray, energy: np.ndarray) -> None:
+    def add(self, o: np.ndarray, d: np.ndarray, length: np.ndarray, path0: np.ndarray, energy: np.ndarray,
+            ray: np.ndarray | None = None) -> None:
         # only the part of each segment inside the slab holding the receiver spheres can count
         dz = d[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -135,6 +138,8 @@ class _Recorder:
         idx = ri * self.T + tbin
         for b in range(w.shape[1]):
             self.hist[:, b] += np.bincount(idx, w[:, b], minlength=len(self.hist))
+        if self.ray_hist is not None and ray is not None:
+            self.ray_hist += np.bincount(ray[src] * self.T + tbin, w.sum(1), minlength=len(self.ray_hist))
         az = np.arctan2(-d[src, 1], -d[src, 0]) % (2 * np.pi)  # sound arrives from -d
         sector = np.minimum((az / (2 * np.pi) * self.S).astype(np.int64), self.S - 1)
         self.sec += np.bincount(ri * self.S + sector, w.sum(1), minlength=len(self.sec))
@@ -148,6 +153,8 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     n_bins = int(np.ceil(max_time / dt))
     spheres = ReceiverSpheres(receivers, radius)
     rec = _Recorder(spheres, n_bins, n_bands, n_sectors, dt, c, step, rng)
+    rec.ray_hist = np.zeros(n_rays * n_bins)
+    ids = np.arange(n_rays)
     d = rng.normal(size=(n_rays, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     o = np.repeat(np.asarray(src, np.float64)[None], n_rays, 0)
@@ -164,11 +171,11 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
         record = ~(specular & (order <= max_order))
         if record.any():
             r = np.flatnonzero(record)
-            rec.add(o[r], d[r], seg[r], path[r], energy[r])
+            rec.add(o[r], d[r], seg[r], path[r], energy[r], ids[r])
         miss = tri < 0
         escaped += float(energy[miss].mean(1).sum())
         alive = ~miss & (path + t < max_path)
-        o, d, t, tri, path = o[alive], d[alive], t[alive], tri[alive], path[alive] + t[alive]
+        o, d, t, tri, path, ids = o[alive], d[alive], t[alive], tri[alive], path[alive] + t[alive], ids[alive]
         energy, specular, order = energy[alive] * (1.0 - engine.face_absorption[tri]), specular[alive], order[alive] + 1
         n = engine.facing_normals(tri, d)
         o = o + d * t[:, None] + n * SURFACE_EPS  # the hit point, just off the surface
@@ -177,12 +184,15 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
         mirror = d - 2.0 * np.einsum("ij,ij->i", d, n)[:, None] * n
         d = np.where(scatter[:, None], _lambert(n, rng), mirror)
         strong = energy.max(1) > floor
-        o, d, path, energy = o[strong], d[strong], path[strong], energy[strong]
+        o, d, path, energy, ids = o[strong], d[strong], path[strong], energy[strong], ids[strong]
         specular, order = specular[strong], order[strong]
     hist = rec.hist.reshape(len(receivers), n_bins, n_bands)
     centres = (np.arange(n_bins) + 0.5) * dt * c
     hist *= np.exp(-np.outer(centres, air))[None]
-    return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped)
+    per_ray = rec.ray_hist.reshape(n_rays, n_bins)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        support = np.nan_to_num(per_ray.sum(0) ** 2 / (per_ray**2).sum(0))  # air damps all rays alike
+    return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped, support)
 
 
 def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float = -25.0) -> np.ndarray:
@@ -190,13 +200,16 @@ def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float 
 
     A line is fitted to the Schroeder backward integral between ``lo_db`` and ``hi_db`` (a T20
     fit); energy decays as exp(-t / tau), so RT60 = 6 ln(10) tau. NaN where the range is not covered
-    by at least three bins.
+    by at least three bins. The integral of a histogram cut short (by ``max_time`` or by
+    :func:`supported_bins`) bends down just before its end, so the fit also stops TRUNCATION_MARGIN_DB
+    above the curve's level in its last bin.
     """
     s = np.cumsum(energy[..., ::-1, :], axis=-2)[..., ::-1, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         level = 10.0 * np.log10(s / s[..., :1, :])
     t = ((np.arange(energy.shape[-2]) + 0.5) * dt)[:, None]
-    m = (level <= lo_db) & (level >= hi_db)
+    end = np.where(np.isfinite(level), level, np.inf).min(-2, keepdims=True)  # the last non-empty bin
+    m = (level <= lo_db) & (level >= np.maximum(hi_db, end + TRUNCATION_MARGIN_DB))
     n = m.sum(-2)
     y = np.where(m, level, 0.0)
     sx, sy = (m * t).sum(-2), y.sum(-2)
@@ -205,6 +218,31 @@ def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float 
         slope = (n * sxy - sx * sy) / (n * sxx - sx * sx)  # dB per second
         tau = -10.0 * np.log10(np.e) / slope
     return np.where((n >= 3) & (slope < 0), tau, np.nan)
+
+
+#: The Schroeder integral of an exponential cut at T is 10 log10(1 - exp(-(T - t) / tau)) dB below the
+#: uncut one: 0.46 dB at 10 dB above its end, where the fit stops.
+TRUNCATION_MARGIN_DB = 10.0
+#: The decay is fitted only on the time bins carried by at least this many rays (effective number,
+#: (sum e)^2 / sum e^2 over rays, all receivers together). Beyond them the tail of a 3000-ray bake is a
+#: handful of rays flying almost level between parallel hard walls, which the sphere of directions they
+#: stand for does not follow (the rest of each ray's cone meets the floor or ceiling): in furnished
+#: frl_apartment_5's kitchen (generator 2) one such ray held the 1 kHz tail at -25 dB from 0.7 s on and
+#: the 500 Hz-1 kHz RT60 read 3.27 s (0.56 s with seed 1, 0.63 s from 20,000 rays; 0.56 s with this cut);
+#: office_4's meeting room 1.04 s (0.47 s seed 1, 0.57 s from 20,000 rays; 0.44 s cut). A cut at 10 rays
+#: also removed real slow decay (the meeting room 0.37 s, an empty carpet/tile-ceiling shoebox 0.5 s
+#: against 1.2 s from 60,000 rays; 0.7-1.0 s at 3).
+MIN_RAY_SUPPORT = 3.0
+
+
+def supported_bins(support: np.ndarray | None, n_bins: int) -> int:
+    """How many leading time bins the ray statistics carry: up to the first bin after the peak of
+    ``support`` (T,) (effective rays per bin) below MIN_RAY_SUPPORT; all ``n_bins`` when unknown."""
+    if support is None or len(support) == 0 or support.max() < MIN_RAY_SUPPORT:
+        return n_bins
+    peak = int(np.argmax(support))
+    low = np.flatnonzero(support[peak:] < MIN_RAY_SUPPORT)
+    return n_bins if len(low) == 0 else peak + int(low[0])
 
 
 def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float):
@@ -296,8 +334,9 @@ def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None,
     e = h.energy
     t = (np.arange(e.shape[1]) + 0.5) * h.dt
     total = e.sum(1)  # (R, B)
-    pooled = e if pool is None else (pool @ e.reshape(len(e), -1)).reshape(e.shape)
-    tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(e, h.dt, fallback_tau), h.dt)
+    fit = e[:, :supported_bins(h.ray_support, e.shape[1])]  # the decay is fitted where enough rays carry it
+    pooled = fit if pool is None else (pool @ fit.reshape(len(fit), -1)).reshape(fit.shape)
+    tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(fit, h.dt, fallback_tau), h.dt)
     cum = np.cumsum(e.sum(2), axis=1)
     first = np.argmax(cum >= 0.01 * np.maximum(cum[:, -1:], 1e-300), axis=1) * h.dt  # (R,)
     if min_onset is not None:
