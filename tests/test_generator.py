@@ -26,7 +26,8 @@ def _layout(scene: Scene) -> ApartmentLayout:
 
 
 def test_materials_table():
-    assert MATERIALS[:3] == ("plaster", "concrete", "wood_floor") and len(MATERIALS) == 14 and MATERIALS[12:] == ("curtain", "rug")
+    assert MATERIALS[:3] == ("plaster", "concrete", "wood_floor") and len(MATERIALS) == 15
+    assert MATERIALS[12:] == ("curtain", "rug", "acoustic_panel")  # generator v3 appended the panel
     assert set(DEFAULT_COLORS) == set(MATERIALS)
     assert all(len(c) == 3 and all(0 <= v <= 255 for v in c) for c in DEFAULT_COLORS.values())
 

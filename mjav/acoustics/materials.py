@@ -37,6 +37,9 @@ _TABLE: dict[str, tuple[tuple[float, ...], float, str]] = {
     "curtain": ((0.30, 0.45, 0.65, 0.56, 0.59, 0.71), 0.40,
                 "Vorländer A: curtains_cotton_0.5 (0.5 kg/m², draped to 3/4 area, ~130 mm from wall)"),
     "rug": ((0.08, 0.24, 0.57, 0.69, 0.71, 0.73), 0.10, "Vorländer A: carpet_1.35_kg_m2 (on hair felt or foam rubber)"),
+    # Generator version 3: fabric-faced wall absorbers in offices and meeting rooms.
+    "acoustic_panel": ((0.22, 0.60, 0.92, 0.90, 0.88, 0.88), 0.10,
+                       "Vorländer A: rockwool_50mm_80kgm3 (wall absorber, 50 mm, 80 kg/m³)"),
 }
 
 

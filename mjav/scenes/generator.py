@@ -22,7 +22,9 @@ from mjav.scenes.furniture import furnish_room, tint
 from mjav.scenes.materials import MATERIALS, material_index
 from mjav.scenes.scene import Scene
 
-GENERATOR_VERSION = "2"  # 2: furniture library with clutter, curtains, rugs, framed doors and windows
+GENERATOR_VERSION = "3"  # 2: furniture library with clutter, curtains, rugs, framed doors and windows
+# 3: rooms furnished to real reverberation times (0.3-0.8 s): towels, shower curtains, hall runners and coats,
+#    padded dining chairs, armchairs, acoustic wall panels, carpet in more bedrooms, offices and meeting rooms
 
 GRID = 0.05  # every layout coordinate is a multiple of this
 DOOR_MARGIN = 0.35  # door edge to wall end: keeps jambs clear of corners
@@ -204,11 +206,12 @@ def _doors(rng, rects: list[Rect], types: list[str]) -> list[dict]:
 
 #: Floor per room type: (usual material, alternative, probability of the alternative).
 FLOORS = {"kitchen": ("tile", "tile", 0.0), "bathroom": ("tile", "tile", 0.0), "corridor": ("wood_floor", "tile", 0.3),
-          "office": ("wood_floor", "carpet", 0.7), "meeting_room": ("wood_floor", "carpet", 0.7)}
+          "office": ("wood_floor", "carpet", 0.85), "meeting_room": ("wood_floor", "carpet", 0.85),
+          "bedroom": ("wood_floor", "carpet", 0.5)}
 
 
 def _floor_material(rng, room_type: str) -> str:
-    usual, alternative, p = FLOORS.get(room_type, ("wood_floor", "carpet", 0.25))  # living rooms, bedrooms
+    usual, alternative, p = FLOORS.get(room_type, ("wood_floor", "carpet", 0.25))  # living rooms
     return alternative if rng.random() < p else usual
 
 

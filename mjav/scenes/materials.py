@@ -23,6 +23,7 @@ MATERIALS: tuple[str, ...] = (
     "plant",
     "curtain",
     "rug",
+    "acoustic_panel",
 )
 
 #: A typical RGB colour per material (uint8), the base that procedural scenes tint per object.
@@ -41,6 +42,7 @@ DEFAULT_COLORS: dict[str, tuple[int, int, int]] = {
     "plant": (62, 122, 58),
     "curtain": (200, 190, 170),
     "rug": (150, 60, 50),
+    "acoustic_panel": (112, 122, 128),
 }
 
 

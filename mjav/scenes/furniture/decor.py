@@ -139,6 +139,15 @@ def plant(rng) -> Item:
     return Item("plant", 2 * r, 2 * r, top, parts)
 
 
+def acoustic_panel(rng) -> Item:
+    """A fabric-faced 50 mm mineral-wool wall absorber (0.6-1.2 m wide, 0.9-1.2 m tall, 0.9 m up),
+    as offices and meeting rooms have beside the ceiling tiles."""
+    w, h = float(rng.choice([0.6, 0.9, 1.2])), rng.uniform(0.9, 1.2)
+    z0 = rng.uniform(0.85, 1.0)
+    parts = [Box((-w / 2, 0.0, z0), (w / 2, 0.05, z0 + h), "acoustic_panel", tint(rng, "acoustic_panel"))]
+    return Item("acoustic_panel", w, 0.05, z0 + h, parts)
+
+
 def rug_parts(rng, x0: float, y0: float, x1: float, y1: float) -> list:
     """A 1 cm rug (below the 5 cm step height, so never an obstacle) with a border."""
     c = tint(rng, "rug")

@@ -101,6 +101,14 @@ def bath(rng) -> Item:
         parts += [rounded_box((*a, 0.12), (*b, h), 0.02, "tile", white) for a, b in rims]
         parts += [Cyl(-w / 2 + 0.2, 0.035, 0.02, h, h + 0.2, "metal", met, sections=8),
                   rounded_box((0.1, d - 0.02, 0.2), (0.55, d + 0.03, h + 0.03), 0.01, "fabric", towel)]
+        if rng.random() < 0.6:  # a shower over the tub: a rail and its curtain, drawn back to one end
+            from mjav.scenes.furniture.primitives import folded_sheet
+
+            parts += [Cyl(-w / 2 + 0.3, 0.05, 0.012, h, 1.95, "metal", met, sections=8),
+                      Box((-w / 2, d - 0.05, 1.98), (w / 2, d - 0.03, 2.0), "metal", met),
+                      folded_sheet(-w / 2 + 0.02, -w / 2 + 0.02 + w * rng.uniform(0.35, 0.6), d - 0.12, h + 0.05, 1.97,
+                                   int(rng.integers(4, 7)), 0.08, "curtain", tint(rng, "curtain"))]
+            return Item("bathtub", w, d + 0.03, 2.0, parts)
         return Item("bathtub", w, d + 0.03, h + 0.2, parts)
     s = rng.uniform(0.8, 0.95)
     glass = tint(rng, "glass")
@@ -122,4 +130,7 @@ def towel_rail(rng) -> Item:
     for z in (0.5, 0.8, 1.1):
         parts.append(Box((-0.25, 0.03, z), (0.25, 0.05, z + 0.02), "metal", met))
     parts.append(rounded_box((-0.23, 0.05, 0.55), (0.23, 0.12, 1.14), 0.02, "fabric", tint(rng, "fabric")))
-    return Item("towel_rail", 0.54, 0.12, 1.3, parts)
+    # a bath sheet folded over the top bar and a hand towel on the middle one, as a used rail holds
+    parts.append(rounded_box((-0.24, 0.0, 0.8), (0.24, 0.1, 1.16), 0.02, "fabric", tint(rng, "fabric")))
+    parts.append(rounded_box((-0.15, 0.06, 0.45), (0.15, 0.14, 0.84), 0.02, "fabric", tint(rng, "fabric")))
+    return Item("towel_rail", 0.54, 0.14, 1.3, parts)

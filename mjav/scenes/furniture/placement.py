@@ -1,7 +1,7 @@
 """Furnishing a room: what each room type holds, and placing it without blocking doors or paths.
 
-A rug lies under the middle of living rooms, bedrooms and offices (1 cm thick: below the robot's
-step height, so never an obstacle); then the items the room type must have, biggest first, against
+A rug lies under the middle of living rooms, bedrooms, offices and some kitchens, a runner along
+corridors (1 cm thick: below the robot's step height, so never an obstacle); then the items the room type must have, biggest first, against
 walls or near the centre; then curtains at the sides of the room's windows; then optional items.
 """
 from __future__ import annotations
@@ -31,29 +31,34 @@ BUILDERS: dict[str, Callable[..., Item]] = {
                             storage.tv_stand, storage.shelf, storage.console, storage.wardrobe, storage.cabinet,
                             storage.coat_rack, beds.bed, beds.nightstand, tables.desk_unit, kitchen.counter,
                             kitchen.fridge, kitchen.toilet, kitchen.sink, kitchen.bath, kitchen.towel_rail,
-                            decor.plant, decor.floor_lamp, picture)
+                            decor.plant, decor.floor_lamp, decor.acoustic_panel, picture)
 }
 
 #: What each room type gets, biggest first: (builder, placement "wall"|"centre", min count, max count).
 ROOM_PLANS: dict[str, list[tuple[str, str, int, int]]] = {
     "living_room": [("sofa", "wall", 1, 1), ("tv_stand", "wall", 1, 1), ("shelf", "wall", 1, 2),
-                    ("dining_set", "centre", 0, 1), ("coffee_table", "centre", 1, 1), ("armchair", "wall", 0, 2),
+                    ("dining_set", "centre", 0, 1), ("coffee_table", "centre", 1, 1), ("armchair", "wall", 1, 2),
                     ("floor_lamp", "wall", 1, 1), ("plant", "wall", 1, 2), ("picture", "wall", 1, 2)],
     "kitchen": [("counter", "wall", 1, 1), ("fridge", "wall", 1, 1), ("dining_set", "centre", 0, 1),
                 ("shelf", "wall", 0, 1), ("plant", "wall", 0, 1), ("picture", "wall", 0, 1)],
     "bedroom": [("bed", "wall", 1, 1), ("wardrobe", "wall", 1, 1), ("nightstand", "wall", 1, 2),
-                ("desk_unit", "wall", 0, 1), ("floor_lamp", "wall", 0, 1), ("plant", "wall", 0, 1),
-                ("picture", "wall", 1, 2)],
+                ("desk_unit", "wall", 0, 1), ("armchair", "wall", 0, 1), ("shelf", "wall", 0, 1),
+                ("floor_lamp", "wall", 0, 1), ("plant", "wall", 0, 1), ("picture", "wall", 1, 2)],
     "bathroom": [("bath", "wall", 1, 1), ("toilet", "wall", 1, 1), ("sink", "wall", 1, 1),
-                 ("towel_rail", "wall", 1, 1), ("plant", "wall", 0, 1)],
-    "corridor": [("console", "wall", 0, 1), ("coat_rack", "wall", 0, 1), ("plant", "wall", 0, 2),
-                 ("picture", "wall", 1, 2)],
+                 ("towel_rail", "wall", 1, 2), ("plant", "wall", 0, 1)],
+    "corridor": [("coat_rack", "wall", 1, 2), ("console", "wall", 0, 1), ("shelf", "wall", 0, 1),
+                 ("plant", "wall", 0, 2), ("picture", "wall", 1, 2)],
     "office": [("desk_unit", "wall", 3, 8), ("meeting_set", "centre", 0, 1), ("desk_unit", "centre", 0, 3),
-               ("cabinet", "wall", 1, 3), ("shelf", "wall", 0, 2), ("plant", "wall", 1, 3), ("picture", "wall", 0, 2)],
+               ("cabinet", "wall", 1, 3), ("shelf", "wall", 0, 2), ("acoustic_panel", "wall", 2, 4), ("plant", "wall", 1, 3),
+               ("picture", "wall", 0, 2)],
     "meeting_room": [("meeting_set", "centre", 1, 1), ("tv_stand", "wall", 0, 1), ("cabinet", "wall", 0, 1),
-                     ("shelf", "wall", 0, 1), ("plant", "wall", 0, 2), ("picture", "wall", 0, 2)],
+                     ("shelf", "wall", 0, 1), ("acoustic_panel", "wall", 2, 4), ("plant", "wall", 0, 2),
+                     ("picture", "wall", 0, 2)],
 }
-RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.7, "meeting_room": 1.0, "corridor": 1.0, "bathroom": 1.0}
+#: Probability of a rug in the middle of the room (a kitchen's lies under its dining table). A corridor's
+#: is a runner along its length instead.
+RUG_ROOMS = {"living_room": 1.0, "bedroom": 0.9, "office": 0.7, "meeting_room": 1.0, "corridor": 1.0, "bathroom": 1.0,
+             "kitchen": 0.5}
 
 RES = 0.05  # navigability grid cell (m)
 PATH_HALF = 0.4  # furniture must leave a 0.8 m wide free path joining the doors
@@ -172,10 +177,17 @@ def furnish_room(rng: np.random.Generator, room: dict, doors: list[dict], mb: An
     state.windows = list(windows or [])
     ix0, iy0, ix1, iy1 = state.inner
     if rng.random() < RUG_ROOMS.get(room["type"], 0.0):
-        mx, my = min(0.8, 0.2 * (ix1 - ix0)), min(0.8, 0.2 * (iy1 - iy0))
         cx, cy = (ix0 + ix1) / 2, (iy0 + iy1) / 2
-        hw, hh = min(1.5, (ix1 - ix0) / 2 - mx), min(1.1, (iy1 - iy0) / 2 - my)
-        mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
+        if room["type"] == "corridor":  # a runner the length of the hall, 0.3 m short of its ends
+            along_x = (ix1 - ix0) >= (iy1 - iy0)
+            long_half, short = ((ix1 - ix0) if along_x else (iy1 - iy0)) / 2 - 0.3, min(ix1 - ix0, iy1 - iy0)
+            half_w = min(0.45, short / 2 - 0.2)
+            hw, hh = (long_half, half_w) if along_x else (half_w, long_half)
+            mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
+        else:
+            mx, my = min(0.8, 0.2 * (ix1 - ix0)), min(0.8, 0.2 * (iy1 - iy0))
+            hw, hh = min(1.5, (ix1 - ix0) / 2 - mx), min(1.1, (iy1 - iy0) / 2 - my)
+            mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
     plan = ROOM_PLANS[room["type"]]
     extra = [int(rng.integers(lo, hi + 1)) - lo for _, _, lo, hi in plan]
     # the items a room must have first (a bedroom's bed before its curtains), then curtains, then the rest

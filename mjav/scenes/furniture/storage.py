@@ -97,7 +97,7 @@ def tv_stand(rng) -> Item:
 
 
 def coat_rack(rng) -> Item:
-    """A hall stand: a thin pole on a round foot with hooks and a coat or two."""
+    """A hall stand: a thin pole on a round foot with hooks and two or three coats."""
     met = tint(rng, "metal")
     parts = [Cyl(0.0, 0.25, 0.2, 0.0, 0.03, "metal", met, sections=16),
              Cyl(0.0, 0.25, 0.018, 0.03, 1.75, "metal", met, sections=8)]
@@ -108,4 +108,8 @@ def coat_rack(rng) -> Item:
     from mjav.scenes.furniture.primitives import rounded_box
 
     parts.append(rounded_box((-0.22, 0.3, 0.75), (0.22, 0.42, 1.62), 0.05, "fabric", tint(rng, "fabric")))
+    # one or two more coats (hooks at the front and at a side), all within the stand's footprint
+    extra = [((-0.2, 0.02, 0.8), (0.2, 0.14, 1.62)), ((-0.22, 0.06, 0.9), (-0.1, 0.46, 1.62))]
+    for lo, hi in extra[:int(rng.integers(1, 3))]:
+        parts.append(rounded_box(lo, hi, 0.05, "fabric", tint(rng, "fabric")))
     return Item("coat_rack", 0.44, 0.5, 1.75, parts)

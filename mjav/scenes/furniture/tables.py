@@ -41,7 +41,7 @@ def dining_set(rng, meeting: bool = False) -> Item:
     parts = legged_table(w, d, 0.75, pull, "wood", c, leg_mat, leg_col, round_legs=meeting)
     n = max(1, int(w // 0.65))
     chair_col = tint(rng, "wood")
-    padded = meeting or rng.random() < 0.5
+    padded = meeting or rng.random() < 0.8  # most dining chairs have a seat pad
     for i in range(n):
         x = -w / 2 + (i + 0.5) * w / n
         south = office_chair(rng) if meeting else chair(rng, "wood", chair_col, padded)
