@@ -156,3 +156,29 @@ def test_no_wall_cabinets_in_front_of_a_window():
             inside = (v[:, 0] > x0 + 0.03) & (v[:, 0] < x1 - 0.03) & (v[:, 1] > y0 + 0.03) & (v[:, 1] < y1 - 0.03)
             assert v[inside, 2].max() < 1.46 and r["height"] < 1.46  # worktop, tap, kettle: no wall cabinets
     assert seen >= 3
+
+
+def test_soft_furnishings_of_generator_3(catalog_scenes):
+    """Corridors get a runner along their length, offices and meeting rooms wall absorbers, bathrooms
+    towels (generator v3: these rooms had measured RT60 0.8-1.1 s at 500 Hz-1 kHz with v2)."""
+    rug, panel, fabric = (MATERIALS.index(m) for m in ("rug", "acoustic_panel", "fabric"))
+    corridors = 0
+    for name, s in catalog_scenes.items():
+        lay = ApartmentLayout.from_meta(s.meta)
+        c = s.mesh.triangles_center
+        area = s.mesh.area_faces
+        for r in lay.rooms:
+            x0, y0, x1, y1 = r["rect"]
+            inside = (c[:, 0] > x0) & (c[:, 0] < x1) & (c[:, 1] > y0) & (c[:, 1] < y1)
+            if r["type"] == "corridor":
+                corridors += 1
+                flat = inside & (s.face_materials == rug) & (c[:, 2] < 0.02)
+                assert flat.any(), (name, r["id"])
+                along = 0 if x1 - x0 >= y1 - y0 else 1
+                span = c[flat, along].max() - c[flat, along].min()
+                assert span >= max(x1 - x0, y1 - y0) - 1.0, (name, span)  # the runner: 0.3 m short of each end
+            if r["type"] in ("office", "meeting_room"):
+                assert area[inside & (s.face_materials == panel)].sum() > 0.5, (name, r["type"])
+            if r["type"] == "bathroom":
+                assert area[inside & (s.face_materials == fabric)].sum() > 1.0, name  # towels on the rail
+    assert corridors >= 3
