@@ -326,7 +326,9 @@ def test_traced_ray_support_counts_the_rays_behind_each_bin():
     h = trace_tail(engine, SRC, rec, n_rays=1000, max_order=2, radius=0.4, dt=0.005, max_time=0.8, c=C,
                    air=air_energy_coefficient(), n_sectors=12, step=0.3, energy_floor_db=-60.0,
                    rng=np.random.default_rng(0))
-    assert h.ray_support.shape == (160,) and h.ray_support.max() <= 1000
-    assert np.median(h.ray_support[4:20]) > 15  # 20-100 ms: many rays cross the three 0.4 m spheres
+    assert h.ray_support.shape == (160, len(BANDS)) and h.ray_support.max() <= 1000
+    assert np.all(np.median(h.ray_support[4:20], 0) > 15)  # 20-100 ms: many rays cross the three 0.4 m spheres
     cut = supported_bins(h.ray_support, 160)
-    assert 20 < cut <= 160 and (cut == 160 or h.ray_support[cut] < MIN_RAY_SUPPORT)
+    assert cut.shape == (len(BANDS),)
+    for b, c in enumerate(cut):
+        assert 20 < c <= 160 and (c == 160 or h.ray_support[c, b] < MIN_RAY_SUPPORT)

@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 #: Bumped whenever the engine's output changes for the same inputs (part of every cache key).
 #: 2: robust band decay fits (tracer.robust_decay), tail onset never before the direct sound's delay.
 #: 3: the all-receiver reference decay is itself checked per band (tracer.reference_decay).
-#: 4: the decay is fitted only on the time bins that enough rays carry (tracer.supported_bins).
+#: 4: the decay is fitted only on the time bins that enough rays carry, per band (tracer.supported_bins).
 ENGINE_VERSION = 4
 
 

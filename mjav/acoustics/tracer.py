@@ -27,7 +27,7 @@ class TailHistogram:
     sectors: np.ndarray  # (R, S) band-summed energy per world azimuth sector of arrival
     dt: float  # bin width, s
     escaped: float  # fraction of the emitted energy lost through gaps in the mesh
-    ray_support: np.ndarray | None = None  # (T,) effective number of rays behind each bin (all receivers)
+    ray_support: np.ndarray | None = None  # (T, B) effective number of rays behind each bin (all receivers)
 
 
 class ReceiverSpheres:
@@ -91,7 +91,7 @@ class _Recorder:
         r = len(spheres.receivers)
         self.hist = np.zeros((r * n_bins, n_bands))
         self.sec = np.zeros(r * n_sectors)
-        self.ray_hist: np.ndarray | None = None  # (rays * T,) band-summed energy per (ray, time bin)
+        self.ray_hist: np.ndarray | None = None  # (rays * T, B) float32 energy per (ray, time bin)
         self.zlo = spheres.receivers[:, 2].min() - spheres.radius
         self.zhi = spheres.receivers[:, 2].max() + spheres.radius
 
@@ -139,7 +139,9 @@ class _Recorder:
         for b in range(w.shape[1]):
             self.hist[:, b] += np.bincount(idx, w[:, b], minlength=len(self.hist))
         if self.ray_hist is not None and ray is not None:
-            self.ray_hist += np.bincount(ray[src] * self.T + tbin, w.sum(1), minlength=len(self.ray_hist))
+            key = ray[src] * self.T + tbin
+            for b in range(w.shape[1]):
+                self.ray_hist[:, b] += np.bincount(key, w[:, b], minlength=len(self.ray_hist)).astype(np.float32)
         az = np.arctan2(-d[src, 1], -d[src, 0]) % (2 * np.pi)  # sound arrives from -d
         sector = np.minimum((az / (2 * np.pi) * self.S).astype(np.int64), self.S - 1)
         self.sec += np.bincount(ri * self.S + sector, w.sum(1), minlength=len(self.sec))
@@ -153,7 +155,7 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     n_bins = int(np.ceil(max_time / dt))
     spheres = ReceiverSpheres(receivers, radius)
     rec = _Recorder(spheres, n_bins, n_bands, n_sectors, dt, c, step, rng)
-    rec.ray_hist = np.zeros(n_rays * n_bins)
+    rec.ray_hist = np.zeros((n_rays * n_bins, n_bands), np.float32)
     ids = np.arange(n_rays)
     d = rng.normal(size=(n_rays, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -189,7 +191,7 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     hist = rec.hist.reshape(len(receivers), n_bins, n_bands)
     centres = (np.arange(n_bins) + 0.5) * dt * c
     hist *= np.exp(-np.outer(centres, air))[None]
-    per_ray = rec.ray_hist.reshape(n_rays, n_bins)
+    per_ray = rec.ray_hist.reshape(n_rays, n_bins, n_bands).astype(np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         support = np.nan_to_num(per_ray.sum(0) ** 2 / (per_ray**2).sum(0))  # air damps all rays alike
     return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped, support)
@@ -224,24 +226,31 @@ def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float 
 #: uncut one: 0.46 dB at 10 dB above its end, where the fit stops.
 TRUNCATION_MARGIN_DB = 10.0
 #: The decay is fitted only on the time bins carried by at least this many rays (effective number,
-#: (sum e)^2 / sum e^2 over rays, all receivers together). Beyond them the tail of a 3000-ray bake is a
-#: handful of rays flying almost level between parallel hard walls, which the sphere of directions they
-#: stand for does not follow (the rest of each ray's cone meets the floor or ceiling): in furnished
-#: frl_apartment_5's kitchen (generator 2) one such ray held the 1 kHz tail at -25 dB from 0.7 s on and
-#: the 500 Hz-1 kHz RT60 read 3.27 s (0.56 s with seed 1, 0.63 s from 20,000 rays; 0.56 s with this cut);
-#: office_4's meeting room 1.04 s (0.47 s seed 1, 0.57 s from 20,000 rays; 0.44 s cut). A cut at 10 rays
-#: also removed real slow decay (the meeting room 0.37 s, an empty carpet/tile-ceiling shoebox 0.5 s
-#: against 1.2 s from 60,000 rays; 0.7-1.0 s at 3).
+#: (sum e)^2 / sum e^2 over rays, all receivers together, per band). Beyond them the tail of a 3000-ray
+#: bake is a handful of rays flying almost level between parallel hard walls, which the sphere of
+#: directions they stand for does not follow (the rest of each ray's cone meets the floor or ceiling):
+#: in furnished frl_apartment_5's kitchen (generator 2) one such ray held the 1 kHz tail at -25 dB from
+#: 0.7 s on and the 500 Hz-1 kHz RT60 read 3.27 s (0.56 s with seed 1, 0.63 s from 20,000 rays; 0.56 s
+#: with a band-summed cut at 3 rays); office_4's meeting room 1.04 s (0.47 s seed 1, 0.57 s from 20,000
+#: rays; 0.44 s). A cut at 10 rays also removed real slow decay (the meeting room 0.37 s, an empty
+#: carpet/tile-ceiling shoebox 0.5 s against 1.2 s from 60,000 rays; 0.7-1.0 s at 3).
 MIN_RAY_SUPPORT = 3.0
 
 
-def supported_bins(support: np.ndarray | None, n_bins: int) -> int:
+def supported_bins(support: np.ndarray | None, n_bins: int) -> int | np.ndarray:
     """How many leading time bins the ray statistics carry: up to the first bin after the peak of
-    ``support`` (T,) (effective rays per bin) below MIN_RAY_SUPPORT; all ``n_bins`` when unknown."""
-    if support is None or len(support) == 0 or support.max() < MIN_RAY_SUPPORT:
+    ``support`` (T,) or per band (T, B) (effective rays per bin) below MIN_RAY_SUPPORT; ``n_bins``
+    when unknown. Per band because the top octaves lose their diffuse part first, so a lone ray
+    carries their tail earlier (frl_apartment_3's bathroom read 1.03 s at 1 kHz, 0.88 s at 500 Hz)."""
+    if support is None or len(support) == 0:
         return n_bins
-    peak = int(np.argmax(support))
-    low = np.flatnonzero(support[peak:] < MIN_RAY_SUPPORT)
+    s = np.asarray(support, np.float64)
+    if s.ndim == 2:
+        return np.array([supported_bins(s[:, b], n_bins) for b in range(s.shape[1])])
+    if s.max() < MIN_RAY_SUPPORT:
+        return n_bins
+    peak = int(np.argmax(s))
+    low = np.flatnonzero(s[peak:] < MIN_RAY_SUPPORT)
     return n_bins if len(low) == 0 else peak + int(low[0])
 
 
@@ -334,7 +343,8 @@ def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None,
     e = h.energy
     t = (np.arange(e.shape[1]) + 0.5) * h.dt
     total = e.sum(1)  # (R, B)
-    fit = e[:, :supported_bins(h.ray_support, e.shape[1])]  # the decay is fitted where enough rays carry it
+    cut = np.broadcast_to(supported_bins(h.ray_support, e.shape[1]), (e.shape[2],))
+    fit = np.where(np.arange(e.shape[1])[:, None] < cut[None], e, 0.0)  # fitted where enough rays carry it
     pooled = fit if pool is None else (pool @ fit.reshape(len(fit), -1)).reshape(fit.shape)
     tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(fit, h.dt, fallback_tau), h.dt)
     cum = np.cumsum(e.sum(2), axis=1)
