@@ -45,7 +45,7 @@ ROOM_PLANS: dict[str, list[tuple[str, str, int, int]]] = {
                 ("desk_unit", "wall", 0, 1), ("armchair", "wall", 0, 1), ("shelf", "wall", 0, 1),
                 ("floor_lamp", "wall", 0, 1), ("plant", "wall", 0, 1), ("picture", "wall", 1, 2)],
     "bathroom": [("bath", "wall", 1, 1), ("toilet", "wall", 1, 1), ("sink", "wall", 1, 1),
-                 ("towel_rail", "wall", 1, 2), ("plant", "wall", 0, 1)],
+                 ("towel_rail", "wall", 2, 2), ("plant", "wall", 0, 1)],
     "corridor": [("coat_rack", "wall", 1, 2), ("console", "wall", 0, 1), ("shelf", "wall", 0, 1),
                  ("plant", "wall", 0, 2), ("picture", "wall", 1, 2)],
     "office": [("desk_unit", "wall", 3, 8), ("meeting_set", "centre", 0, 1), ("desk_unit", "centre", 0, 3),
@@ -186,7 +186,8 @@ def furnish_room(rng: np.random.Generator, room: dict, doors: list[dict], mb: An
             mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
         else:
             mx, my = min(0.8, 0.2 * (ix1 - ix0)), min(0.8, 0.2 * (iy1 - iy0))
-            hw, hh = min(1.5, (ix1 - ix0) / 2 - mx), min(1.1, (iy1 - iy0) / 2 - my)
+            big = room["type"] in ("living_room", "bedroom")  # a 240 x 340 cm rug where the room allows
+            hw, hh = min(1.7 if big else 1.5, (ix1 - ix0) / 2 - mx), min(1.2 if big else 1.1, (iy1 - iy0) / 2 - my)
             mb.parts(decor.rug_parts(rng, cx - hw, cy - hh, cx + hw, cy + hh))
     plan = ROOM_PLANS[room["type"]]
     extra = [int(rng.integers(lo, hi + 1)) - lo for _, _, lo, hi in plan]
