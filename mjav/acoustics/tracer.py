@@ -91,7 +91,8 @@ class _Recorder:
         r = len(spheres.receivers)
         self.hist = np.zeros((r * n_bins, n_bands))
         self.sec = np.zeros(r * n_sectors)
-        self.ray_hist: np.ndarray | None = None  # (rays * T, B) float32 energy per (ray, time bin)
+        self.ray_keys: list[np.ndarray] | None = None  # ray * T + time bin of every recorded sample
+        self.ray_energy: list[np.ndarray] = []  # its band energies
         self.zlo = spheres.receivers[:, 2].min() - spheres.radius
         self.zhi = spheres.receivers[:, 2].max() + spheres.radius
 
@@ -138,10 +139,9 @@ class _Recorder:
         idx = ri * self.T + tbin
         for b in range(w.shape[1]):
             self.hist[:, b] += np.bincount(idx, w[:, b], minlength=len(self.hist))
-        if self.ray_hist is not None and ray is not None:
-            key = ray[src] * self.T + tbin
-            for b in range(w.shape[1]):
-                self.ray_hist[:, b] += np.bincount(key, w[:, b], minlength=len(self.ray_hist)).astype(np.float32)
+        if self.ray_keys is not None and ray is not None:
+            self.ray_keys.append(ray[src] * self.T + tbin)
+            self.ray_energy.append(w)
         az = np.arctan2(-d[src, 1], -d[src, 0]) % (2 * np.pi)  # sound arrives from -d
         sector = np.minimum((az / (2 * np.pi) * self.S).astype(np.int64), self.S - 1)
         self.sec += np.bincount(ri * self.S + sector, w.sum(1), minlength=len(self.sec))
@@ -155,7 +155,7 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     n_bins = int(np.ceil(max_time / dt))
     spheres = ReceiverSpheres(receivers, radius)
     rec = _Recorder(spheres, n_bins, n_bands, n_sectors, dt, c, step, rng)
-    rec.ray_hist = np.zeros((n_rays * n_bins, n_bands), np.float32)
+    rec.ray_keys = []
     ids = np.arange(n_rays)
     d = rng.normal(size=(n_rays, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
@@ -191,10 +191,26 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     hist = rec.hist.reshape(len(receivers), n_bins, n_bands)
     centres = (np.arange(n_bins) + 0.5) * dt * c
     hist *= np.exp(-np.outer(centres, air))[None]
-    per_ray = rec.ray_hist.reshape(n_rays, n_bins, n_bands).astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        support = np.nan_to_num(per_ray.sum(0) ** 2 / (per_ray**2).sum(0))  # air damps all rays alike
+    support = _ray_support(rec.ray_keys, rec.ray_energy, n_bins, n_bands)
     return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped, support)
+
+
+def _ray_support(keys: list[np.ndarray], energy: list[np.ndarray], n_bins: int, n_bands: int) -> np.ndarray:
+    """(T, B) effective number of rays, (sum e)^2 / sum e^2 over rays, of the samples ``energy`` recorded
+    under ``keys`` = ray * T + bin (all receivers together; air damps all rays alike, so it is left out).
+    Summed once at the end: a dense (ray, bin) bincount per bounce made a 3000-ray source 5x slower."""
+    if not keys:
+        return np.zeros((n_bins, n_bands))
+    uniq, inv = np.unique(np.concatenate(keys), return_inverse=True)
+    e = np.concatenate(energy)
+    tbin = uniq % n_bins
+    support = np.zeros((n_bins, n_bands))
+    for b in range(n_bands):
+        per = np.bincount(inv, e[:, b], minlength=len(uniq))  # one (ray, bin)'s energy over all receivers
+        total, square = np.bincount(tbin, per, minlength=n_bins), np.bincount(tbin, per * per, minlength=n_bins)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            support[:, b] = np.nan_to_num(total**2 / square)
+    return support
 
 
 def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float = -25.0) -> np.ndarray:
