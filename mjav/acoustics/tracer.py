@@ -27,6 +27,7 @@ class TailHistogram:
     sectors: np.ndarray  # (R, S) band-summed energy per world azimuth sector of arrival
     dt: float  # bin width, s
     escaped: float  # fraction of the emitted energy lost through gaps in the mesh
+    ray_support: np.ndarray | None = None  # (T, B) effective number of rays behind each bin (all receivers)
 
 
 class ReceiverSpheres:
@@ -90,10 +91,13 @@ class _Recorder:
         r = len(spheres.receivers)
         self.hist = np.zeros((r * n_bins, n_bands))
         self.sec = np.zeros(r * n_sectors)
+        self.ray_keys: list[np.ndarray] | None = None  # ray * T + time bin of every recorded sample
+        self.ray_energy: list[np.ndarray] = []  # its band energies
         self.zlo = spheres.receivers[:, 2].min() - spheres.radius
         self.zhi = spheres.receivers[:, 2].max() + spheres.radius
 
-    def add(self, o: np.ndarray, d: np.ndarray, length: np.ndarray, path0: np.ndarray, energy: np.ndarray) -> None:
+    def add(self, o: np.ndarray, d: np.ndarray, length: np.ndarray, path0: np.ndarray, energy: np.ndarray,
+            ray: np.ndarray | None = None) -> None:
         # only the part of each segment inside the slab holding the receiver spheres can count
         dz = d[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -135,6 +139,9 @@ class _Recorder:
         idx = ri * self.T + tbin
         for b in range(w.shape[1]):
             self.hist[:, b] += np.bincount(idx, w[:, b], minlength=len(self.hist))
+        if self.ray_keys is not None and ray is not None:
+            self.ray_keys.append(ray[src] * self.T + tbin)
+            self.ray_energy.append(w)
         az = np.arctan2(-d[src, 1], -d[src, 0]) % (2 * np.pi)  # sound arrives from -d
         sector = np.minimum((az / (2 * np.pi) * self.S).astype(np.int64), self.S - 1)
         self.sec += np.bincount(ri * self.S + sector, w.sum(1), minlength=len(self.sec))
@@ -148,6 +155,8 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
     n_bins = int(np.ceil(max_time / dt))
     spheres = ReceiverSpheres(receivers, radius)
     rec = _Recorder(spheres, n_bins, n_bands, n_sectors, dt, c, step, rng)
+    rec.ray_keys = []
+    ids = np.arange(n_rays)
     d = rng.normal(size=(n_rays, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     o = np.repeat(np.asarray(src, np.float64)[None], n_rays, 0)
@@ -164,11 +173,11 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
         record = ~(specular & (order <= max_order))
         if record.any():
             r = np.flatnonzero(record)
-            rec.add(o[r], d[r], seg[r], path[r], energy[r])
+            rec.add(o[r], d[r], seg[r], path[r], energy[r], ids[r])
         miss = tri < 0
         escaped += float(energy[miss].mean(1).sum())
         alive = ~miss & (path + t < max_path)
-        o, d, t, tri, path = o[alive], d[alive], t[alive], tri[alive], path[alive] + t[alive]
+        o, d, t, tri, path, ids = o[alive], d[alive], t[alive], tri[alive], path[alive] + t[alive], ids[alive]
         energy, specular, order = energy[alive] * (1.0 - engine.face_absorption[tri]), specular[alive], order[alive] + 1
         n = engine.facing_normals(tri, d)
         o = o + d * t[:, None] + n * SURFACE_EPS  # the hit point, just off the surface
@@ -177,12 +186,31 @@ def trace_tail(engine: RayEngine, src: np.ndarray, receivers: np.ndarray, *, n_r
         mirror = d - 2.0 * np.einsum("ij,ij->i", d, n)[:, None] * n
         d = np.where(scatter[:, None], _lambert(n, rng), mirror)
         strong = energy.max(1) > floor
-        o, d, path, energy = o[strong], d[strong], path[strong], energy[strong]
+        o, d, path, energy, ids = o[strong], d[strong], path[strong], energy[strong], ids[strong]
         specular, order = specular[strong], order[strong]
     hist = rec.hist.reshape(len(receivers), n_bins, n_bands)
     centres = (np.arange(n_bins) + 0.5) * dt * c
     hist *= np.exp(-np.outer(centres, air))[None]
-    return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped)
+    support = _ray_support(rec.ray_keys, rec.ray_energy, n_bins, n_bands)
+    return TailHistogram(hist, rec.sec.reshape(len(receivers), n_sectors), dt, escaped, support)
+
+
+def _ray_support(keys: list[np.ndarray], energy: list[np.ndarray], n_bins: int, n_bands: int) -> np.ndarray:
+    """(T, B) effective number of rays, (sum e)^2 / sum e^2 over rays, of the samples ``energy`` recorded
+    under ``keys`` = ray * T + bin (all receivers together; air damps all rays alike, so it is left out).
+    Summed once at the end: a dense (ray, bin) bincount per bounce made a 3000-ray source 5x slower."""
+    if not keys:
+        return np.zeros((n_bins, n_bands))
+    uniq, inv = np.unique(np.concatenate(keys), return_inverse=True)
+    e = np.concatenate(energy)
+    tbin = uniq % n_bins
+    support = np.zeros((n_bins, n_bands))
+    for b in range(n_bands):
+        per = np.bincount(inv, e[:, b], minlength=len(uniq))  # one (ray, bin)'s energy over all receivers
+        total, square = np.bincount(tbin, per, minlength=n_bins), np.bincount(tbin, per * per, minlength=n_bins)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            support[:, b] = np.nan_to_num(total**2 / square)
+    return support
 
 
 def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float = -25.0) -> np.ndarray:
@@ -190,13 +218,16 @@ def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float 
 
     A line is fitted to the Schroeder backward integral between ``lo_db`` and ``hi_db`` (a T20
     fit); energy decays as exp(-t / tau), so RT60 = 6 ln(10) tau. NaN where the range is not covered
-    by at least three bins.
+    by at least three bins. The integral of a histogram cut short (by ``max_time`` or by
+    :func:`supported_bins`) bends down just before its end, so the fit also stops TRUNCATION_MARGIN_DB
+    above the curve's level in its last bin.
     """
     s = np.cumsum(energy[..., ::-1, :], axis=-2)[..., ::-1, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         level = 10.0 * np.log10(s / s[..., :1, :])
     t = ((np.arange(energy.shape[-2]) + 0.5) * dt)[:, None]
-    m = (level <= lo_db) & (level >= hi_db)
+    end = np.where(np.isfinite(level), level, np.inf).min(-2, keepdims=True)  # the last non-empty bin
+    m = (level <= lo_db) & (level >= np.maximum(hi_db, end + TRUNCATION_MARGIN_DB))
     n = m.sum(-2)
     y = np.where(m, level, 0.0)
     sx, sy = (m * t).sum(-2), y.sum(-2)
@@ -205,6 +236,38 @@ def decay_time(energy: np.ndarray, dt: float, lo_db: float = -5.0, hi_db: float 
         slope = (n * sxy - sx * sy) / (n * sxx - sx * sx)  # dB per second
         tau = -10.0 * np.log10(np.e) / slope
     return np.where((n >= 3) & (slope < 0), tau, np.nan)
+
+
+#: The Schroeder integral of an exponential cut at T is 10 log10(1 - exp(-(T - t) / tau)) dB below the
+#: uncut one: 0.46 dB at 10 dB above its end, where the fit stops.
+TRUNCATION_MARGIN_DB = 10.0
+#: The decay is fitted only on the time bins carried by at least this many rays (effective number,
+#: (sum e)^2 / sum e^2 over rays, all receivers together, per band). Beyond them the tail of a 3000-ray
+#: bake is a handful of rays flying almost level between parallel hard walls, which the sphere of
+#: directions they stand for does not follow (the rest of each ray's cone meets the floor or ceiling):
+#: in furnished frl_apartment_5's kitchen (generator 2) one such ray held the 1 kHz tail at -25 dB from
+#: 0.7 s on and the 500 Hz-1 kHz RT60 read 3.27 s (0.56 s with seed 1, 0.63 s from 20,000 rays; 0.56 s
+#: with a band-summed cut at 3 rays); office_4's meeting room 1.04 s (0.47 s seed 1, 0.57 s from 20,000
+#: rays; 0.44 s). A cut at 10 rays also removed real slow decay (the meeting room 0.37 s, an empty
+#: carpet/tile-ceiling shoebox 0.5 s against 1.2 s from 60,000 rays; 0.7-1.0 s at 3).
+MIN_RAY_SUPPORT = 3.0
+
+
+def supported_bins(support: np.ndarray | None, n_bins: int) -> int | np.ndarray:
+    """How many leading time bins the ray statistics carry: up to the first bin after the peak of
+    ``support`` (T,) or per band (T, B) (effective rays per bin) below MIN_RAY_SUPPORT; ``n_bins``
+    when unknown. Per band because the top octaves lose their diffuse part first, so a lone ray
+    carries their tail earlier (frl_apartment_3's bathroom read 1.03 s at 1 kHz, 0.88 s at 500 Hz)."""
+    if support is None or len(support) == 0:
+        return n_bins
+    s = np.asarray(support, np.float64)
+    if s.ndim == 2:
+        return np.array([supported_bins(s[:, b], n_bins) for b in range(s.shape[1])])
+    if s.max() < MIN_RAY_SUPPORT:
+        return n_bins
+    peak = int(np.argmax(s))
+    low = np.flatnonzero(s[peak:] < MIN_RAY_SUPPORT)
+    return n_bins if len(low) == 0 else peak + int(low[0])
 
 
 def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float):
@@ -296,8 +359,10 @@ def fit_late(h: TailHistogram, fallback_tau: float = 0.05, pool=None,
     e = h.energy
     t = (np.arange(e.shape[1]) + 0.5) * h.dt
     total = e.sum(1)  # (R, B)
-    pooled = e if pool is None else (pool @ e.reshape(len(e), -1)).reshape(e.shape)
-    tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(e, h.dt, fallback_tau), h.dt)
+    cut = np.broadcast_to(supported_bins(h.ray_support, e.shape[1]), (e.shape[2],))
+    fit = np.where(np.arange(e.shape[1])[:, None] < cut[None], e, 0.0)  # fitted where enough rays carry it
+    pooled = fit if pool is None else (pool @ fit.reshape(len(fit), -1)).reshape(fit.shape)
+    tau = robust_decay(decay_time(pooled, h.dt), pooled, reference_decay(fit, h.dt, fallback_tau), h.dt)
     cum = np.cumsum(e.sum(2), axis=1)
     first = np.argmax(cum >= 0.01 * np.maximum(cum[:, -1:], 1e-300), axis=1) * h.dt  # (R,)
     if min_onset is not None:
