@@ -6,8 +6,10 @@ off (render passes an agent's small input hardly resolves). Default 64x64: on th
 0.96 ms and a 128^2 one 1.49 ms (depth: 1.04 / 1.11 ms), and the policy's CNN on 64^2 costs a quarter of
 its FLOPs at 128^2; 64^2 is also what small RGB navigation agents commonly use.
 
-Frustum culling: the depth camera may skip geoms outside its view (see ``DepthSensor.observe``); this
-camera does not yet, and would profit the same way on furnished scenes.
+Draw calls: the depth camera draws the scene as one merged mesh (:mod:`mjav.sensors.depth_scene`; on
+llvmpipe a frame costs ~7 us per geom drawn, more than its out-of-view triangles); colour needs the
+model's per-colour geoms (~80-100 in a catalog scene), so this camera draws those. Fewer colour levels
+(``BuildConfig.color_levels``) would make it cheaper.
 """
 from __future__ import annotations
 
