@@ -52,6 +52,7 @@ runner:
     depth_max: 10.0
     encoder_precision: fp32
     pointgoal_encoding: polar
+    encoders: null
     distribution_cfg:
       class_name: mjav.rl.distributions:CategoricalDistribution
       initial_probs: null
