@@ -59,3 +59,23 @@ def test_constrained_needs_the_scheduled_agents_energy(tmp_path):
     out.mkdir(parents=True)
     (out / "eval_test.json").write_text(json.dumps({"mean": {"energy_depth": 12.3456}}))
     assert c.config("constrained")["constraint"]["budget_joules"] == pytest.approx(12.346)
+
+
+def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys):
+    """A kill (SIGTERM) mid-campaign: the workers' finally blocks run, one line says how to go on, exit 143."""
+    import os
+    import signal
+    import time
+
+    from train import campaign
+
+    def killed_while_training(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises here, as it would inside a rollout
+        raise AssertionError("SIGTERM was not turned into a clean stop")
+
+    monkeypatch.setattr(campaign.Campaign, "run", killed_while_training)
+    code = campaign.main(["--frames", "4M", "--runs-dir", str(tmp_path / "runs"), "--results-dir", str(tmp_path / "out")])
+    assert code == 128 + signal.SIGTERM
+    assert "train.campaign: stopped by SIGTERM; nothing finished is lost" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the previous handler is back

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ import torch
 from mjav.cache import atomic_file, atomic_write_bytes
 from mjav.paths import cache_dir
 from mjav.rl.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
+from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from train.reference_tables import read_curve, read_report
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
@@ -305,9 +307,14 @@ def main(argv: list[str] | None = None) -> int:
             parse_frames(args.curve_every), args.curve_episodes, args.test_episodes, args.overrides)
         print(campaign.status(), flush=True)
         if not args.status:
-            campaign.run()
+            with stop_on_signals():
+                campaign.run()
     except ConfigError as exc:
         raise SystemExit(f"train.campaign: {exc}") from None
+    except TrainingInterrupted as exc:
+        print(f"train.campaign: stopped by {exc}; nothing finished is lost (at most one save interval of "
+              f"training); continue with the same command", file=sys.stderr, flush=True)
+        return 128 + exc.signum
     return 0
 
 
