@@ -81,11 +81,11 @@ def main(argv: list[str] | None = None) -> None:
             kw["spectrogram_table"] = args.table
             if args.heading_bin is not None:
                 kw["heading_bin_deg"] = args.heading_bin
-            from mjav.suite.audio import prepare_task_audio
-
-            prepare_task_audio([args.scene], kw)  # here, once, as the trainer does: not in every worker
         if task == "audiopointgoal_sparse":
             kw["depth_period"] = args.depth_period
+        from mjav.suite.navigation_tasks import prepare_task
+
+        prepare_task(task, kw, [args.scene])  # the sensors' bakes here, once, as the trainer does: not in every worker
         for n in args.workers:
             runs = [run(task, kw, args.steps, n) for _ in range(args.repeats)]
             rate = statistics.median(r["steps_per_s"] for r in runs)

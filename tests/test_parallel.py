@@ -231,13 +231,19 @@ def test_a_temp_file_of_a_live_writer_is_spared(tmp_path):
 # ---------------------------------------------------------------------- the benchmark bakes once, in its main process
 def test_bench_bakes_an_audio_task_once_before_its_workers_start(monkeypatch):
     import mjav.bench
-    import mjav.suite.audio
+    import mjav.sensors.spectrogram
+    import mjav.sensors.spectrogram_table
 
     events = []
-    monkeypatch.setattr(mjav.suite.audio, "prepare_audio", lambda scenes, **kw: events.append(("bake", list(scenes), kw)))
+    # the spectrogram sensor's prepare hook bakes each bundle through scene_acoustics (and a table only
+    # when asked): record both where the hook calls them
+    monkeypatch.setattr(mjav.sensors.spectrogram, "scene_acoustics",
+                        lambda bundle, spacing, **kw: events.append(("bake", bundle, spacing)))
+    monkeypatch.setattr(mjav.sensors.spectrogram_table, "spectrogram_table",
+                        lambda *a, **kw: events.append(("table",)))
     monkeypatch.setattr(mjav.bench, "run", lambda task, kw, steps, n, seed=0: events.append(("run", n)) or
                         {"steps_per_s": 1.0, "ms_per_step": {"physics": 0.0}})
     mjav.bench.main(["--task", "audiopointgoal_blind", "--scene", "room_0", "--steps", "1", "--workers", "1", "2"])
-    assert [e[0] for e in events] == ["bake", "run", "run"]
-    assert events[0][1] == ["room_0"] and events[0][2]["table"] is None  # table "off": the acoustics only
-    assert events[0][2]["spacing"] == 0.5 and events[0][2]["num_goals"] == 48  # the task's own defaults
+    assert [e[0] for e in events] == ["bake", "run", "run"]  # table "off": the acoustics only
+    assert events[0][1].scene.name == "room_0"
+    assert events[0][2] == 0.5 and len(events[0][1].goals) == 48  # the task's own defaults

@@ -11,7 +11,7 @@ from typing import Callable
 
 from mjav.sensors.spectrogram import TABLE_MODES, AudioOptions, SpectrogramSensor, prepare_bundles, scene_acoustics
 
-__all__ = ["TABLE_MODES", "SpectrogramSensor", "prepare_audio", "prepare_task_audio", "scene_acoustics",
+__all__ = ["TABLE_MODES", "SpectrogramSensor", "prepare_audio", "scene_acoustics",
            "spectrogram_factory"]
 
 
@@ -37,13 +37,3 @@ def prepare_audio(scenes, progress: bool = True, spacing: float = 0.5, num_goals
                            audio_seed=t.get("seed", 0), spectrogram_table="bake" if table is not None else "auto")
     bundles = (scene_bundle(ref, episode_params=EpisodeParams(num_goals=num_goals)) for ref in scenes)
     return prepare_bundles(options, bundles, progress=progress, num_workers=num_workers)
-
-
-def prepare_task_audio(scenes, task_kwargs: dict | None = None, progress: bool = True) -> list:
-    """Bake ahead what an audio task with ``task_kwargs`` reads in ``scenes``: the acoustics, and with
-    ``spectrogram_table="bake"`` the spectrogram table (the benchmark calls it once in its main
-    process, so its env workers read the cache instead of each baking the same scene)."""
-    kw = dict(task_kwargs or {})
-    options = AudioOptions(**{k: v for k, v in kw.items() if k in AudioOptions.names()})
-    return prepare_audio(scenes, progress=progress, spacing=options.receiver_spacing,
-                         num_goals=kw.get("num_goals", 48), table=options.table_key())
