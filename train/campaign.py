@@ -43,9 +43,12 @@ ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sp
 #: the protocol, the same for every agent: 16 envs on any machine (so frames per iteration do not
 #: depend on the core count), 150-step rollouts, save every 25 iterations (60k frames), and the CNN
 #: encoders in bf16 where this machine times them faster (``auto``, mjav.rl.precision: the weights stay
-#: fp32, so a run continues on a machine without AMX in fp32)
+#: fp32, so a run continues on a machine without AMX in fp32); and two changes from the reference paper's
+#: PPO for every agent, with their evidence in docs/campaign.md: 4 recurrent mini-batches (4x the
+#: gradient steps per frame at the same compute) and the polar GPS encoding (distance, cos, sin)
 PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10",
-            "runner.actor.encoder_precision=auto"]
+            "runner.actor.encoder_precision=auto",
+            "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar"]
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
