@@ -8,10 +8,10 @@ import torch
 
 campaign_mod = pytest.importorskip("train.campaign")
 
-#: the smallest run of the protocol: one scene, 2 envs x 8 steps (16 frames an iteration), tiny nets
+#: the smallest run of the protocol: one scene, 2 envs x 8 steps (16 frames an iteration) in 2 mini-batches, tiny nets
 TOY = ["env.scenes=[room_0]", "env.num_envs=2", "env.num_workers=1", "runner.num_steps_per_env=8",
        "runner.save_interval=1", "runner.actor.encoder_dim=16", "runner.actor.rnn_hidden_dim=16",
-       "env.task_kwargs.depth_size=40", "env.task_kwargs.num_goals=8"]
+       "env.task_kwargs.depth_size=40", "env.task_kwargs.num_goals=8", "runner.algorithm.num_mini_batches=2"]
 
 
 def _campaign(tmp_path, frames, lines, runs="runs"):
@@ -79,3 +79,30 @@ def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys)
     assert code == 128 + signal.SIGTERM
     assert "train.campaign: stopped by SIGTERM; nothing finished is lost" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the previous handler is back
+
+
+def test_a_run_under_other_settings_is_not_continued(tmp_path):
+    """Weights trained under another protocol are refused in one line naming the key, not silently continued."""
+    from mjav.rl.config import save_config
+
+    lines: list[str] = []
+    c = _campaign(tmp_path, 32, lines)
+    cfg = c.config("pointgoal")
+    run_dir = c.run_dir("pointgoal")
+    run_dir.mkdir(parents=True)
+    save_config({**cfg, "runner": {**cfg["runner"], "max_iterations": 1}, "frames": 16}, run_dir / "config.yaml")
+    c.check_drift("pointgoal", cfg, run_dir)  # another budget is no drift: each training segment sets its own
+    save_config({**cfg, "runner": {**cfg["runner"], "actor": {**cfg["runner"]["actor"], "pointgoal_encoding": "identity"},
+                                   "max_iterations": 1}, "frames": 16}, run_dir / "config.yaml")
+    with pytest.raises(campaign_mod.ConfigError) as err:
+        c.check_drift("pointgoal", campaign_mod.resolve_budget({**cfg, "device": "cpu", "frames": 64}), run_dir)
+    msg = str(err.value)
+    assert "runner.actor.pointgoal_encoding='identity', where the campaign sets 'polar'" in msg, msg
+    assert "move" in msg and str(run_dir) in msg and "\n" not in msg
+
+    # through the campaign: a checkpoint there makes advance() check before it trains anything
+    state = {"actor_state_dict": {}, "critic_state_dict": {}, "optimizer_state_dict": {}, "iter": 0, "infos": None}
+    torch.save(state, run_dir / "model_0.pt")
+    with pytest.raises(campaign_mod.ConfigError, match="pointgoal_encoding"):
+        c.advance("pointgoal", 32)
+    assert not any("training" in line for line in lines)

@@ -129,9 +129,12 @@ class Campaign:
         run_dir = self.run_dir(agent)
         done = self.frames_done(agent, cfg)
         init = None
-        if done == 0:
+        if done > 0:
+            self.check_drift(agent, cfg, run_dir)
+        else:
             init = self._milestone_weights(agent)
             if init is not None:
+                self.check_drift(agent, cfg, self.out_dir(agent))
                 done = int(init["frames"])
                 self.log(f"campaign: {agent}: no run folder in {run_dir}; starting from the committed weights at "
                          f"{done:,} frames ({self.out_dir(agent)}) with a fresh optimizer")
@@ -146,6 +149,21 @@ class Campaign:
             done = self.frames_done(agent, cfg)
             self.curve_point(agent, cfg, done)
         self.finish(agent, cfg, done)
+
+    def check_drift(self, agent: str, cfg: dict, folder: Path) -> None:
+        """Refuse to continue weights trained under other settings than the campaign's (budget aside).
+
+        Training resumes with the campaign's config, so a protocol changed under a run (another encoding
+        of the GPS, another mini-batch count) would silently continue its weights under the new one.
+        """
+        path = folder / "config.yaml"
+        if not path.exists():
+            return
+        drift = config_drift(load_config(path), cfg)
+        if drift:
+            more = f" (and {len(drift) - 1} more: {', '.join(d.split('=')[0] for d in drift[1:])})" if drift[1:] else ""
+            raise ConfigError(f"{agent}: {path} was trained with {drift[0]}{more}; to continue it, run with "
+                              f"the same settings (--set); to train {agent} again under these, move {folder} aside")
 
     def _train(self, cfg: dict, run_dir: Path, init: dict | None) -> None:
         from mjav.rl.training import train
@@ -269,6 +287,29 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
         payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
         with atomic_file(out / name) as tmp:
             torch.save(payload, tmp)
+
+
+#: keys a run's config and the campaign's may differ in: the budget (each training segment sets it) and
+#: settings of the machine that leave what is learned alone (a run may continue on another machine)
+FREE_KEYS = frozenset({"frames", "runner.max_iterations", "device", "env.num_workers", "env.start_method",
+                       "env.step_timeout", "threads.act", "threads.update", "runner.logger", "runner.log_interval",
+                       "runner.save_interval"})
+
+
+def _flat(cfg: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(cfg, dict):
+        return {prefix: cfg}
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        out.update(_flat(value, f"{prefix}{key}."))
+    return {k.rstrip("."): v for k, v in out.items()}
+
+
+def config_drift(recorded: dict, wanted: dict) -> list[str]:
+    """``"key=recorded, where the campaign sets wanted"`` for every setting outside ``FREE_KEYS`` that differs."""
+    old, new = _flat(recorded), _flat(wanted)
+    return [f"{key}={old.get(key)!r}, where the campaign sets {new.get(key)!r}"
+            for key in sorted(old.keys() | new.keys()) if key not in FREE_KEYS and old.get(key) != new.get(key)]
 
 
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
