@@ -25,8 +25,10 @@ def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") 
 
     e = cfg["env"]
     t0 = time.perf_counter()
-    env = suite.load(e["domain"], e["task"], {**(e["task_kwargs"] or {}), "split": split,
-                                              "episode_sampling": "fixed", "num_episodes": episodes})
+    kwargs = {**(e["task_kwargs"] or {}), "split": split, "episode_sampling": "fixed", "num_episodes": episodes}
+    if e.get("scenes"):  # the config's own scenes, as mjav-eval's envs hold them (else the split's)
+        kwargs["scene"] = list(e["scenes"])
+    env = suite.load(e["domain"], e["task"], kwargs)
     try:
         results = run_episodes(env, lambda s: GreedyGeodesic(seed=s), episodes)
         keys = list(env.observation_spec())
