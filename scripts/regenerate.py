@@ -30,7 +30,9 @@ STEPS: dict[str, tuple[list[list[str]], str]] = {
     "episode-sets": ([[PY, "scripts/make_episode_sets.py"]], "assets/episodes/{val,test}.json.gz"),
     "energy-doc": ([[PY, "scripts/energy_example.py", "--write"]], "docs/energy.md (worked example)"),
     "notebook-results": ([[PY, "scripts/make_notebook_results.py"]], "notebooks/results/*.json, tables.md"),
-    "figures": ([[PY, "scripts/run_notebooks.py"]], "docs/figures/energy_vs_spl.png (notebooks executed)"),
+    "figures": ([[PY, "scripts/run_notebooks.py"]], ("docs/figures/energy_vs_spl.png (notebooks executed; the trained "
+                                                    "agents once docs/results/reference has them, the scripted "
+                                                    "points then in energy_vs_spl_scripted.png)")),
     "previews": ([[PY, "-m", "mjav.preview", "--scene", s, "--out", f"docs/figures/{s}.png"] for s in PREVIEWS],
                  "docs/figures/<scene>.png (map, RGB and depth views)"),
     "quick-results": ([[PY, "scripts/make_quick_results.py"]], "docs/results/quick_pointgoal (training, 5 seeds)"),
