@@ -91,6 +91,22 @@ def test_reference_results_are_labelled_and_kept_apart_from_the_scripted(referen
                                                                                 ["b_scripted.json"]]
 
 
+def test_episode_sets_without_ids_and_frame_labels():
+    import json
+
+    from mjav.reference import agent_label, episode_set
+    from mjav.results import report_from_dict
+
+    data = json.loads((NOTEBOOKS / "results" / "pointgoal_greedy.json").read_text())
+    with_ids = report_from_dict(data)
+    assert episode_set(with_ids)[0] == "ids" and len(episode_set(with_ids)[1]) == 20
+    data["episodes"] = [{k: v for k, v in e.items() if k != "episode_id"} for e in data["episodes"]]
+    assert episode_set(report_from_dict(data)) == ("split", "test", "apartment_2", 20)  # an older report
+    assert episode_set(report_from_dict({**data, "episodes": data["episodes"][:5]}))[3] == 5
+    assert [agent_label("audiopointgoal", f) for f in (2_000_000, 250_000, 16)] == [
+        "audiopointgoal (trained, 2.0M frames)", "audiopointgoal (trained, 250k frames)", "audiopointgoal (trained, 16 frames)"]
+
+
 def test_energy_vs_spl_notebook_plots_the_trained_agents(reference, runner, tmp_path, monkeypatch):
     monkeypatch.setenv("MJAV_REFERENCE", str(reference))
     monkeypatch.setenv("MJAV_FIGURES", str(tmp_path))
