@@ -106,3 +106,52 @@ def test_a_run_under_other_settings_is_not_continued(tmp_path):
     with pytest.raises(campaign_mod.ConfigError, match="pointgoal_encoding"):
         c.advance("pointgoal", 32)
     assert not any("training" in line for line in lines)
+
+
+def _scheduled_report(results, energy_depth: float, frames: int = 32) -> None:
+    out = results / "scheduled"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "eval_test.json").write_text(json.dumps({"frames": frames, "mean": {"energy_depth": energy_depth}}))
+
+
+def test_the_constrained_budget_follows_the_scheduled_agents_newest_evaluation(tmp_path):
+    """At 4M the scheduled agent's energy has changed: the constrained run continues under the new budget
+    (one line says so), where a change of anything else is still refused."""
+    from mjav.rl.config import save_config
+
+    lines: list[str] = []
+    c = campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("constrained",), overrides=TOY,
+                              log=lines.append)
+    _scheduled_report(tmp_path / "results", 10.0)
+    run_dir = c.run_dir("constrained")
+    run_dir.mkdir(parents=True)
+    save_config(c.config("constrained"), run_dir / "config.yaml")  # trained at the first milestone's budget
+    _scheduled_report(tmp_path / "results", 12.5, frames=64)  # the scheduled agent at the second milestone
+    cfg = c.config("constrained")
+    assert cfg["constraint"]["budget_joules"] == 12.5
+    c.check_drift("constrained", cfg, run_dir)  # no refusal
+    assert any("constraint.budget_joules 10.0 -> 12.5" in line for line in lines), lines
+    other = {**cfg, "constraint": {**cfg["constraint"], "lambda_lr": 0.5}}
+    with pytest.raises(campaign_mod.ConfigError, match="constraint.lambda_lr"):
+        c.check_drift("constrained", other, run_dir)
+
+
+def test_the_export_keeps_the_multiplier_and_a_half_export_is_refused(tmp_path):
+    """critic.pt carries the constrained agent's Lagrange multiplier to a new machine; a policy.pt and a
+    critic.pt of different iterations (an export cut short) are refused in one line, not mixed."""
+    ckpt = tmp_path / "model_3.pt"
+    torch.save({"actor_state_dict": {"w": torch.ones(2)}, "critic_state_dict": {"v": torch.ones(1)}, "iter": 3,
+                "infos": {"env_state": {"lambda": 0.7}}}, ckpt)
+    c = campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("constrained",))
+    out = c.out_dir("constrained")
+    out.mkdir(parents=True)
+    campaign_mod.export_weights(ckpt, out, 64)
+    init = c._milestone_weights("constrained")
+    assert init["frames"] == 64 and init["iter"] == 3 and init["infos"]["env_state"] == {"lambda": 0.7}
+    assert init["actor_state_dict"]["w"].dtype == torch.float32
+
+    torch.save({"actor_state_dict": {"w": torch.ones(2)}, "critic_state_dict": {"v": torch.ones(1)}, "iter": 7}, ckpt)
+    campaign_mod.export_weights(ckpt, tmp_path, 128)  # only the new policy.pt reaches the results folder:
+    (out / "policy.pt").write_bytes((tmp_path / "policy.pt").read_bytes())
+    with pytest.raises(campaign_mod.ConfigError, match="policy.pt is of iteration 7 and critic.pt of 3"):
+        c._milestone_weights("constrained")

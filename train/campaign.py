@@ -153,13 +153,23 @@ class Campaign:
     def check_drift(self, agent: str, cfg: dict, folder: Path) -> None:
         """Refuse to continue weights trained under other settings than the campaign's (budget aside).
 
+        The constrained agent's energy budget (``FOLLOWED_KEYS``) is no drift: it follows the scheduled
+        agent's newest test evaluation, so at each milestone the two compare at the same energy; a change
+        is logged in one line and the run continues (the Lagrange multiplier adapts to the new budget).
+
         Training resumes with the campaign's config, so a protocol changed under a run (another encoding
         of the GPS, another mini-batch count) would silently continue its weights under the new one.
         """
         path = folder / "config.yaml"
         if not path.exists():
             return
-        drift = config_drift(load_config(path), cfg)
+        recorded = load_config(path)
+        drift = config_drift(recorded, cfg)
+        for key in FOLLOWED_KEYS:
+            old, new = _flat(recorded).get(key), _flat(cfg).get(key)
+            if old != new:
+                self.log(f"campaign: {agent}: {key} {old} -> {new} (it follows the scheduled agent's newest test "
+                         f"evaluation); the run continues, its multiplier adapting from where it was")
         if drift:
             more = f" (and {len(drift) - 1} more: {', '.join(d.split('=')[0] for d in drift[1:])})" if drift[1:] else ""
             raise ConfigError(f"{agent}: {path} was trained with {drift[0]}{more}; to continue it, run with "
@@ -226,9 +236,13 @@ class Campaign:
             return None
         actor = torch.load(out / "policy.pt", map_location="cpu", weights_only=True)
         critic = torch.load(out / "critic.pt", map_location="cpu", weights_only=True)
+        if int(actor["iter"]) != int(critic["iter"]):
+            raise ConfigError(f"{agent}: {out}/policy.pt is of iteration {int(actor['iter'])} and critic.pt of "
+                              f"{int(critic['iter'])} (an export cut short); restore both from the same commit")
         return {"frames": int(actor["frames"]), "iter": int(actor["iter"]),
                 "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
-                "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()}}
+                "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()},
+                "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
 
     def baselines(self) -> None:
         """The geodesic oracle and the random policy on the same test episodes (each once)."""
@@ -276,6 +290,9 @@ def _log(line: str) -> None:
 def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
     """Write the actor (``policy.pt``) and the critic (``critic.pt``) of a checkpoint in fp16.
 
+    ``critic.pt`` also keeps the env wrapper's state (the constrained agent's Lagrange multiplier), so a
+    run continued from it on another machine does not restart the price of energy at ``lambda_init``.
+
     ``policy.pt`` is a checkpoint ``mjav-eval``, ``mjav.video --policy`` and ``CheckpointPolicy`` load
     (with ``config.yaml`` beside it); both load with ``torch.load(..., weights_only=True)``.
     """
@@ -283,8 +300,11 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
 
     state = load_checkpoint(str(checkpoint))
     half = lambda sd: {k: (v.half() if v.is_floating_point() else v) for k, v in sd.items()}  # noqa: E731
+    env_state = (state.get("infos") or {}).get("env_state")
     for name, key in (("policy.pt", "actor_state_dict"), ("critic.pt", "critic_state_dict")):
         payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
+        if name == "critic.pt" and env_state is not None:
+            payload["env_state"] = env_state  # the constrained agent's multiplier, for continuing the run
         with atomic_file(out / name) as tmp:
             torch.save(payload, tmp)
 
@@ -294,6 +314,11 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
 FREE_KEYS = frozenset({"frames", "runner.max_iterations", "device", "env.num_workers", "env.start_method",
                        "env.step_timeout", "threads.act", "threads.update", "runner.logger", "runner.log_interval",
                        "runner.save_interval"})
+
+
+#: keys the campaign sets from another agent's results, which change between milestones: the constrained
+#: agent's budget is the scheduled agent's depth energy at its newest test evaluation (2M, then 4M)
+FOLLOWED_KEYS = ("constraint.budget_joules",)
 
 
 def _flat(cfg: Any, prefix: str = "") -> dict[str, Any]:
@@ -306,10 +331,12 @@ def _flat(cfg: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def config_drift(recorded: dict, wanted: dict) -> list[str]:
-    """``"key=recorded, where the campaign sets wanted"`` for every setting outside ``FREE_KEYS`` that differs."""
+    """``"key=recorded, where the campaign sets wanted"`` for every setting outside ``FREE_KEYS`` and
+    ``FOLLOWED_KEYS`` that differs."""
     old, new = _flat(recorded), _flat(wanted)
     return [f"{key}={old.get(key)!r}, where the campaign sets {new.get(key)!r}"
-            for key in sorted(old.keys() | new.keys()) if key not in FREE_KEYS and old.get(key) != new.get(key)]
+            for key in sorted(old.keys() | new.keys())
+            if key not in FREE_KEYS and key not in FOLLOWED_KEYS and old.get(key) != new.get(key)]
 
 
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
