@@ -74,6 +74,8 @@ def test_other_names_are_ignored_and_an_unreadable_newest_is_skipped(tmp_path: P
         p.unlink()
     with pytest.raises(CheckpointError, match="no checkpoint"):  # only model_best.pt: was an IndexError
         latest_checkpoint(tmp_path)
+    (tmp_path / "policy.pt").write_bytes(b"x")  # a campaign results folder: its exported actor
+    assert latest_checkpoint(tmp_path) == tmp_path / "policy.pt"
 
 
 def test_a_signal_inside_a_save_waits_for_its_end() -> None:

@@ -22,6 +22,8 @@ from mjav.errors import MjavError
 CHECKPOINT_NAME = re.compile(r"^model_(\d+)\.pt$")
 #: Temporary files of saves that never finished (the process was killed inside ``atomic_file``).
 STALE_TEMPORARY = re.compile(r"^\.(model_\d+\.pt|config\.yaml)\..+\.tmp$")
+#: The exported actor of a results folder (``train.campaign.export_weights``), with ``config.yaml`` beside it.
+EXPORTED_POLICY = "policy.pt"
 #: Test hook: seconds to sleep after each chunk ``torch.save`` writes, so a test can kill inside a save.
 PAUSE_ENV = "MJAV_TEST_SAVE_PAUSE"
 
@@ -109,13 +111,16 @@ def newest_readable(path: str | Path, map_location: str | torch.device = "cpu", 
 
 def latest_checkpoint(path: str | Path) -> Path:
     """``path`` itself if a file, else the folder's highest ``model_<k>.pt`` (evaluation: no silent fallback;
-    an unreadable one is reported by ``load_checkpoint``, and ``mjav-train --resume`` sets it aside)."""
+    an unreadable one is reported by ``load_checkpoint``, and ``mjav-train --resume`` sets it aside), or,
+    in a folder without any, its exported actor ``policy.pt`` (a results folder)."""
     path = Path(path)
     if path.is_file():
         return path
     found = checkpoint_files(path) if path.is_dir() else []
+    if not found and (path / EXPORTED_POLICY).is_file():
+        return path / EXPORTED_POLICY  # a results folder (train.campaign's export): its shipped actor
     if not found:
-        raise CheckpointError(f"no checkpoint (model_<k>.pt) in {path}")
+        raise CheckpointError(f"no checkpoint (model_<k>.pt or {EXPORTED_POLICY}) in {path}")
     return found[-1]
 
 

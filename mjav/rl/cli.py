@@ -138,6 +138,14 @@ def _eval_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _shipped_report(path: Path) -> bool:
+    """Whether ``path`` is a results folder's report (``train.campaign`` adds ``frames``), not to overwrite."""
+    try:
+        return "frames" in json.loads(path.read_text())
+    except (OSError, ValueError, TypeError):
+        return False
+
+
 def eval_main(argv: list[str] | None = None) -> int:
     """Console entry point of ``mjav-eval``."""
     args = _eval_parser().parse_args(argv)
@@ -145,13 +153,16 @@ def eval_main(argv: list[str] | None = None) -> int:
         if args.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
         ckpt = latest_checkpoint(args.checkpoint)
+        out = Path(args.out or ckpt.parent / f"eval_{args.split}{'_random' if args.random else ''}.json")
+        if not args.out and _shipped_report(out):  # checked first: a refusal after 1,000 episodes would waste them
+            raise ConfigError(f"{out} is a results folder's shipped evaluation (it records the frames trained) and "
+                              f"is kept: pass --out PATH to write this evaluation elsewhere")
         cfg = load_config(ckpt.parent / "config.yaml", device=args.device, allow_any_class=args.trust_config)
         num_envs = args.num_envs or resolved_num_envs(cfg)
         report = evaluate(cfg, None if args.random else str(ckpt), args.episodes, args.split, num_envs,
                           seed=args.seed, deterministic=args.deterministic, device=args.device)
     except (ConfigError, CheckpointError) as exc:
         raise SystemExit(f"mjav-eval: {exc}") from None
-    out = Path(args.out or ckpt.parent / f"eval_{args.split}{'_random' if args.random else ''}.json")
     out.write_text(json.dumps(report, indent=1))
     md = Path(args.markdown or out.with_suffix(".md"))
     table = TABLE_HEADER + table_row(report) + "\n" + RATES_NOTE + "\n"
