@@ -13,20 +13,27 @@ from mjav.rl.evaluation import evaluate, mean_metrics, sensor_modality
 
 def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") -> dict[str, Any]:
     """``oracle`` (``GreedyGeodesic``: reads the map, an upper bound) or ``random`` (uniform over all
-    actions, through ``mjav-eval``'s loop) on ``cfg``'s task, as an eval report."""
+    actions, through ``mjav-eval``'s loop) on ``cfg``'s task, scenes and episodes, as an eval report."""
     if name == "random":
         report = evaluate(cfg, None, episodes, split, num_envs=16, seed=0)
         report["agent"] = "random (uniform, all actions)"
         return report
     if name != "oracle":
         raise ValueError(f"baseline {name!r}: use 'oracle' or 'random'")
-    from mjav import suite
     from mjav.policies import GreedyGeodesic, run_episodes
+    from mjav.rl.config import env_factory
+    from mjav.rl.flops import with_model_flops
+    from mjav.rl.training import prepare_scenes
 
-    e = cfg["env"]
     t0 = time.perf_counter()
-    env = suite.load(e["domain"], e["task"], {**(e["task_kwargs"] or {}), "split": split,
-                                              "episode_sampling": "fixed", "num_episodes": episodes})
+    # the env evaluate() builds for its env 0 of 1: the config's scenes, environment options, fixed episodes
+    # and the agent's encoder FLOPs (so the energy column compares), not the suite's default test scenes
+    cfg = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "num_episodes": episodes}}}
+    prepare_scenes(cfg, split)
+    if not cfg["env"]["task_kwargs"].get("encoder_flops"):
+        cfg = with_model_flops(cfg, split)
+    e = cfg["env"]
+    env = env_factory(cfg, split, episode_stride=1)(0, 0)
     try:
         results = run_episodes(env, lambda s: GreedyGeodesic(seed=s), episodes)
         keys = list(env.observation_spec())
