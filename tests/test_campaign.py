@@ -43,6 +43,8 @@ def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
 
     # a new machine: no run folder, a larger budget -> continues from the committed weights at 64 frames
     lines.clear()
+    status = _campaign(tmp_path, 96, lines, runs="fresh_runs").status()
+    assert "trained 0 (continues from the committed weights at 64)   evaluated         64" in status, status
     _campaign(tmp_path, 96, lines, runs="fresh_runs").run()
     assert any("starting from the committed weights at 64 frames" in line for line in lines), lines
     assert not any("training 0 ->" in line for line in lines)
@@ -155,3 +157,76 @@ def test_the_export_keeps_the_multiplier_and_a_half_export_is_refused(tmp_path):
     (out / "policy.pt").write_bytes((tmp_path / "policy.pt").read_bytes())
     with pytest.raises(campaign_mod.ConfigError, match="policy.pt is of iteration 7 and critic.pt of 3"):
         c._milestone_weights("constrained")
+
+
+def _cell_ok(cell: str) -> bool:
+    """'mean [lo, hi]' with lo <= mean <= hi, all in [0, 1]."""
+    mean, rest = cell.split(" [")
+    lo, hi = (float(x) for x in rest.rstrip("]").split(", "))
+    return 0.0 <= lo <= float(mean) <= hi <= 1.0
+
+
+def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
+    """Two milestones of the scheduled and constrained agents, unpatched baselines and the README: the budget
+    follows scheduled's report, the bounds run the agents' episodes, mjav-eval reads the shipped folder
+    without overwriting its report. (All seven agents take ~7 min on 2 loaded cores: too slow for here.)"""
+    from mjav.rl.cli import eval_main
+
+    lines: list[str] = []
+    results = tmp_path / "results"
+
+    def campaign(frames, agents=("scheduled", "constrained"), runs="runs", milestones=(32, 64)):
+        return campaign_mod.Campaign(frames, tmp_path / runs, results, agents=agents, milestones=milestones,
+                                     curve_every=32, curve_episodes=2, test_episodes=3, overrides=TOY, log=lines.append)
+
+    campaign(32, agents=("scheduled",), milestones=(32,)).advance("scheduled", 32)
+    report_path = results / "scheduled" / "eval_test.json"
+    report = json.loads(report_path.read_text())
+    report["mean"]["energy_depth"] *= 2  # the first milestone's measurement, unlike the second one's
+    report_path.write_text(json.dumps(report))
+    campaign(64).run()
+    first = round(report["mean"]["energy_depth"], 3)
+    second = round(json.loads(report_path.read_text())["mean"]["energy_depth"], 3)
+    assert any(f"constraint.budget_joules {first} -> {second}" in line for line in lines), lines
+    from mjav.rl.config import load_config
+
+    assert load_config(results / "constrained" / "config.yaml")["constraint"]["budget_joules"] == second
+    ids = None
+    for agent in ("scheduled", "constrained"):
+        r = json.loads((results / agent / "eval_test.json").read_text())
+        assert r["frames"] == 64 and torch.load(results / agent / "policy.pt", weights_only=True)["frames"] == 64
+        with open(results / agent / "curve.csv") as f:
+            assert [int(row["frames"]) for row in csv.DictReader(f)] == [32, 64]
+        ids = ids or [e["episode_id"] for e in r["episodes"]]
+        m = r["mean"]
+        assert m["energy_joules"] == pytest.approx(m["energy_sensing"] + m["energy_compute"] + m["energy_motion"])
+    for name in ("oracle", "random"):  # the bounds on the agents' own episodes (room_0 here)
+        assert [e["episode_id"] for e in json.loads((results / "baselines" / f"{name}.json").read_text())["episodes"]] == ids
+    readme = (results / "README.md").read_text()
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in readme.splitlines() if line.startswith("| ")}
+    for label in ("AudioPointGoal-Sparse, learned", "AudioPointGoal-Sparse, energy-constrained (mjav)"):
+        row = rows[label]
+        assert row[1] == "64" and _cell_ok(row[2]) and _cell_ok(row[3]) and row[4] != "—", row  # request rate shown
+    assert _cell_ok(rows["geodesic oracle (privileged map)"][1]) and "not trained yet" in rows["PointGoal"][2]
+
+    # mjav-eval reads the shipped folder (its policy.pt), and keeps the shipped report
+    out = results / "constrained"
+    shipped = (out / "eval_test.json").read_text()
+    assert eval_main([str(out), "--episodes", "2", "--split", "val", "--num-envs", "1"]) == 0
+    assert json.loads((out / "eval_val.json").read_text())["checkpoint"] == str(out / "policy.pt")
+    with pytest.raises(SystemExit, match="shipped evaluation .* is kept: pass --out"):
+        eval_main([str(out / "policy.pt"), "--episodes", "2"])
+    assert (out / "eval_test.json").read_text() == shipped
+
+
+
+def test_a_campaign_for_some_agents_keeps_the_others_in_the_readme(tmp_path):
+    """``--agents scheduled`` (one agent continued) rewrites the README with every agent that has a report."""
+    out = tmp_path / "results" / "pointgoal"
+    out.mkdir(parents=True)
+    episodes = [{"success": 1.0, "spl": 0.5}, {"success": 0.0, "spl": 0.0}]
+    (out / "eval_test.json").write_text(json.dumps({"frames": 64, "mean": {"success": 0.5}, "episodes": episodes}))
+    campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("scheduled",)).write_tables()
+    readme = (tmp_path / "results" / "README.md").read_text()
+    assert "| PointGoal | Depth | 64 | 0.500 [" in readme, readme
+    assert "Agents evaluated: 1 of 7" in readme

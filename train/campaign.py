@@ -263,7 +263,9 @@ class Campaign:
         """``README.md`` of the results folder: Tables 1 and 2 beside the reference paper's numbers."""
         from train.reference_tables import reference_readme
 
-        text = reference_readme(self.results_dir, self.agents)
+        # every agent with a report, not only this run's --agents: a campaign continued for one agent
+        # would otherwise rewrite the README with the other six as "not trained yet"
+        text = reference_readme(self.results_dir, ORDER)
         with atomic_file(self.results_dir / "README.md") as tmp:
             Path(tmp).write_text(text)
 
@@ -277,6 +279,9 @@ class Campaign:
                 trained = f"{self.frames_done(agent, cfg):,}"
             except ConfigError as exc:
                 trained = f"waiting ({exc})"
+            if trained == "0" and (self.out_dir(agent) / "policy.pt").exists():  # a new machine: not from scratch
+                committed = torch.load(self.out_dir(agent) / "policy.pt", map_location="cpu", weights_only=True)
+                trained = f"0 (continues from the committed weights at {int(committed['frames']):,})"
             curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
             lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
                          f"curve points {curve}")
