@@ -191,6 +191,8 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
     from mjav.rl.config import load_config
 
     assert load_config(results / "constrained" / "config.yaml")["constraint"]["budget_joules"] == second
+    assert json.loads((results / "constrained" / "eval_test.json").read_text())["budget_joules"] == {
+        "joules": second, "from": "scheduled/eval_test.json at 64 frames"}  # the report says where its budget came from
     ids = None
     for agent in ("scheduled", "constrained"):
         r = json.loads((results / agent / "eval_test.json").read_text())
@@ -208,6 +210,16 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
         row = rows[label]
         assert row[1] == "64" and _cell_ok(row[2]) and _cell_ok(row[3]) and row[4] != "—", row  # request rate shown
     assert _cell_ok(rows["geodesic oracle (privileged map)"][1]) and "not trained yet" in rows["PointGoal"][2]
+
+    # the bounds follow the episode count: another --test-episodes redoes them, the same one does not
+    lines.clear()
+    c = campaign(64)
+    c.baselines()
+    assert not any("baseline" in line for line in lines), lines
+    c.test_episodes = 2
+    c.baselines()
+    assert sum("baseline" in line for line in lines) == 2, lines
+    assert json.loads((results / "baselines" / "oracle.json").read_text())["num_episodes"] == 2
 
     # mjav-eval reads the shipped folder (its policy.pt), and keeps the shipped report
     out = results / "constrained"

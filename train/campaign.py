@@ -219,6 +219,9 @@ class Campaign:
         report = self._evaluate(agent, "test", self.test_episodes)
         report["frames"] = frames
         report["agent"] = agent
+        if (cfg.get("constraint") or {}).get("budget_joules") is not None:  # where the budget came from
+            report["budget_joules"] = {"joules": cfg["constraint"]["budget_joules"],
+                                       "from": f"scheduled/eval_test.json at {self.evaluated_frames('scheduled'):,} frames"}
         ckpt = self._checkpoint(agent)
         export_weights(ckpt, out, frames)
         atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
@@ -245,15 +248,16 @@ class Campaign:
                 "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
 
     def baselines(self) -> None:
-        """The geodesic oracle and the random policy on the same test episodes (each once)."""
+        """The geodesic oracle and the random policy on the test episodes (once per episode count)."""
         from train.baselines import evaluate_baseline
 
         out = self.results_dir / "baselines"
         out.mkdir(parents=True, exist_ok=True)
         for name in ("oracle", "random"):
             path = out / f"{name}.json"
-            if read_report(path) is not None:
-                continue
+            done = read_report(path)
+            if done is not None and done.get("num_episodes") == self.test_episodes:
+                continue  # another --test-episodes redoes them, so the bounds stand on the agents' episodes
             report = evaluate_baseline(name, self.config("audiopointgoal"), self.test_episodes)
             with atomic_file(path) as tmp:
                 Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
