@@ -101,6 +101,7 @@ class MjavVecEnv(VecEnv):
         # Closes the workers if the env is garbage-collected or the interpreter exits without close().
         self._finalizer = weakref.finalize(self, _shutdown, self._conns, self._procs, self._shm, 1.0)
         ctx = _context(start_method, env_factory)
+        self._rerun_main = _main_rerun_reason(env_factory)
         try:
             for indices in self._slices:
                 parent, child = ctx.Pipe()
@@ -109,7 +110,8 @@ class MjavVecEnv(VecEnv):
                     target=worker_main, args=(child, env_factory, indices.tolist(), seeds, self.track_energy),
                     daemon=False,  # an env may start processes of its own (the acoustic bake does)
                 )
-                proc.start()
+                with _main_module_kept_out(self._rerun_main is None):
+                    proc.start()
                 child.close()
                 self._procs.append(proc)
                 self._conns.append(parent)
@@ -174,7 +176,11 @@ class MjavVecEnv(VecEnv):
                         status, payload = conn.recv()
                     except (EOFError, OSError):
                         self._procs[w].join(timeout=2.0)
-                        self._raise(w, None, f"its pipe closed during {phase} (exit code {self._procs[w].exitcode})")
+                        hint = ""
+                        if phase == "start" and self._rerun_main:
+                            hint = (f"; the worker re-ran {self._rerun_main}: start the envs under "
+                                    f"`if __name__ == \"__main__\":` in that script (its traceback is above)")
+                        self._raise(w, None, f"its pipe closed during {phase} (exit code {self._procs[w].exitcode}){hint}")
                     if status == "error":
                         self._raise(w, payload, "it raised")
                     results[w] = payload
@@ -305,6 +311,50 @@ def _shutdown(conns: list, procs: list, shms: list, grace: float = 5.0) -> None:
     for shm in shms:  # the workers have exited (or were killed): free the segments
         shm.close()
         shm.unlink()
+
+
+def _main_rerun_reason(factory: EnvFactory) -> str | None:
+    """Why the workers must re-run the program's main module (None: they need nothing from it).
+
+    multiprocessing's spawn and forkserver children re-run the parent's main script before unpickling
+    their target, so a script without an ``if __name__ == "__main__":`` guard would start envs again in
+    every worker, which fails there. Workers re-run it only when they need something defined by it:
+    the env factory itself, or a scene source the script registered (``program_sources``).
+    """
+    from mjav.scenes.sources import program_sources
+
+    main = sys.modules.get("__main__")
+    where = getattr(main, "__file__", None) or getattr(getattr(main, "__spec__", None), "name", None) or "__main__"
+    target = getattr(factory, "func", factory)
+    if (getattr(target, "__module__", None) or type(target).__module__) == "__main__":
+        return f"{where} (the env factory is defined there)"
+    names = program_sources()
+    if names:
+        return f"{where} (it registers the scene source(s) {', '.join(map(repr, names))})"
+    return None
+
+
+class _main_module_kept_out:
+    """While a process starts: hide the main module's file and spec, so the child does not re-run it."""
+
+    def __init__(self, active: bool) -> None:
+        self.main = sys.modules.get("__main__") if active else None
+        self.saved: dict[str, Any] = {}
+
+    def __enter__(self) -> None:
+        if self.main is None:
+            return
+        for key in ("__file__", "__spec__"):
+            if key in vars(self.main):
+                self.saved[key] = vars(self.main)[key]
+        self.main.__dict__.pop("__file__", None)
+        self.main.__spec__ = None
+
+    def __exit__(self, *exc: object) -> None:
+        if self.main is None:
+            return
+        self.main.__dict__.pop("__spec__", None)
+        self.main.__dict__.update(self.saved)
 
 
 def _context(start_method: str | None, factory: EnvFactory) -> mp.context.BaseContext:

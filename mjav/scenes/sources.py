@@ -68,6 +68,8 @@ class SceneSource:
 #: the entry-point group installed packages publish scene sources under (name = the domain)
 ENTRY_POINT_GROUP = "mjav.scene_sources"
 _SOURCES: dict[str, SceneSource] = {}
+#: names registered from installed packages' entry points (every process can load them again by name)
+_INSTALLED: set[str] = set()
 #: name -> SceneSource, read-only and live: a registered source appears at once
 SOURCES: Mapping[str, SceneSource] = MappingProxyType(_SOURCES)
 
@@ -118,6 +120,7 @@ def _installed_source(name: str) -> SceneSource | None:
     except Exception as exc:  # noqa: BLE001 - any import failure of the plugin: say which one
         raise SceneSourceError(f"scene source {name!r} from entry point {found[0].value!r} failed to load: "
                                f"{type(exc).__name__}: {exc}") from None
+    _INSTALLED.add(name)
     if isinstance(obj, SceneSource):
         _SOURCES[name] = obj if obj.name == name else SceneSource(name, obj.scenes, obj.needs, obj.doc)
         return _SOURCES[name]
@@ -210,3 +213,14 @@ def folder_source(root: str | Path) -> SourceFn:
 
 register_source("apartment", catalog_source)
 register_source("scan", scan_source, needs={"path": "a mesh file trimesh can read"})
+#: the sources mjav registers itself
+_BUILTIN = frozenset(_SOURCES)
+
+
+def program_sources() -> list[str]:
+    """Sources the running program registered itself (neither mjav's nor an installed plugin's).
+
+    A worker process learns them only by re-running the program's main module, which is why
+    :class:`mjav.envs.MjavVecEnv` re-runs it exactly when this list is not empty.
+    """
+    return [name for name in _SOURCES if name not in _BUILTIN and name not in _INSTALLED]
