@@ -1,0 +1,74 @@
+"""What a checkpoint's policy would do: its action probabilities along its own val episodes.
+
+    python scripts/probe_actions.py RUN_FOLDER [--envs 4] [--steps 400]
+
+Loads the newest readable checkpoint of a run folder (or a checkpoint file with config.yaml beside
+it), plays ``--steps`` steps in ``--envs`` val envs with its stochastic policy, and prints the mean
+probability of each action, the stop probability's quantiles, and the stop probability by distance
+to the goal (from the ``pointgoal`` observation). docs/campaign.md used it to tell whether an agent
+that stops early does so everywhere (a flat, entropy-held stop probability) or in chosen states.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
+
+from mjav.rl.checkpoints import newest_readable  # noqa: E402
+from mjav.rl.config import load_config  # noqa: E402
+from mjav.rl.evaluation import build_policy  # noqa: E402
+from mjav.rl.training import make_env  # noqa: E402
+
+
+def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
+    folder = run if run.is_dir() else run.parent
+    cfg = load_config(folder / "config.yaml")
+    found, state, _ = newest_readable(run)
+    if state is None:
+        raise SystemExit(f"probe_actions: no readable checkpoint in {run}")
+    print(f"checkpoint {found}")
+    cfg = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "num_episodes": 10 * envs}}}
+    env = make_env(cfg, split="val", num_envs=envs, base_seed=0, episode_stride=envs)
+    torch.manual_seed(0)
+    probs, dist = [], []
+    try:
+        obs = env.get_observations()
+        policy = build_policy(cfg, obs, env.num_actions, state["actor_state_dict"], "cpu")
+        with torch.inference_mode():
+            for _ in range(steps):
+                actions = policy(obs, stochastic_output=True)
+                probs.append(policy.distribution.params[0].softmax(-1).numpy().copy())
+                if "pointgoal" in obs.keys():
+                    dist.append(obs["pointgoal"].norm(dim=-1).numpy().copy())
+                obs, _, dones, _ = env.step(actions)
+                policy.reset(dones)
+    finally:
+        env.close()
+    return np.concatenate(probs), (np.concatenate(dist) if dist else np.full(len(probs) * envs, np.nan))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("run", type=Path)
+    p.add_argument("--envs", type=int, default=4)
+    p.add_argument("--steps", type=int, default=400)
+    args = p.parse_args(argv)
+    probs, dist = probe(args.run, args.envs, args.steps)
+    means = ", ".join(f"{v:.3f}" for v in probs.mean(0))
+    print(f"{len(probs)} observations; mean probability per action: {means}")
+    q = ", ".join(f"{v:.3f}" for v in np.quantile(probs[:, 0], [0.1, 0.5, 0.9]))
+    print(f"stop probability (action 0): mean {probs[:, 0].mean():.3f}, quantiles 10/50/90% {q}")
+    for lo, hi in ((0.0, 1.0), (1.0, 3.0), (3.0, np.inf)):
+        near = (dist >= lo) & (dist < hi)
+        if near.any():
+            print(f"  goal {lo:g}-{hi:g} m away: stop probability {probs[near, 0].mean():.3f} ({near.sum()} observations)")
+
+
+if __name__ == "__main__":
+    main()
