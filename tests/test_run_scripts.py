@@ -1,0 +1,49 @@
+"""The run-inspection scripts docs/campaign.md quotes work on a real (tiny) run folder."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    from mjav.rl.config import build_config
+    from mjav.rl.training import train
+
+    run = tmp_path_factory.mktemp("runs") / "pointgoal"
+    train(build_config("pointgoal", "test"), run)  # 2 iterations of 2 envs x 8 steps, tensorboard on
+    return run
+
+
+def test_compare_runs_lines_up_two_runs_by_iteration(tiny_run, capsys):
+    compare = _script("compare_runs")
+    scalars = compare.read_scalars(tiny_run)
+    assert sorted(scalars["Loss/entropy"]) == [0, 1]  # one value per iteration
+    compare.main([str(tiny_run), str(tiny_run), "--window", "1"])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 0-0") or line.startswith("| 1-1")]
+    assert len(rows) == 2
+    cells = rows[1].strip("| ").split(" | ")
+    entropy_a, entropy_b = cells[-2:]
+    assert entropy_a == entropy_b == f"{scalars['Loss/entropy'][1]:.3f}"  # the same run on both sides
+
+
+def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
+    probs, dist = _script("probe_actions").probe(tiny_run, envs=1, steps=5)
+    assert probs.shape == (5, 4) and dist.shape == (5,)
+    assert abs(probs.sum(1) - 1).max() < 1e-5 and (dist >= 0).all()
+
+
+def test_compare_runs_names_a_folder_without_logs(tmp_path):
+    with pytest.raises(SystemExit, match="no tensorboard event files"):
+        _script("compare_runs").read_scalars(tmp_path)
