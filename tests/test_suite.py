@@ -63,6 +63,20 @@ def test_stop_far_from_goal_fails(open_room, tmp_path):
     assert ts.reward == pytest.approx(-0.01, abs=1e-6)
 
 
+@pytest.mark.parametrize("reward_distance, bonus", [(None, 0.0), (2.0, 10.0), (0.5, 0.0)])
+def test_reward_distance_pays_the_bonus_apart_from_the_metric(open_room, tmp_path, reward_distance, bonus):
+    """Stopped 1 m short of the goal: a failure for the metric (0.2 m) either way; the +10 only when the
+    reward's own distance (the reference paper's reward text: 2 m) covers 1 m."""
+    env = _env(open_room, tmp_path, [_straight_episode()], reward_distance=reward_distance)
+    env.reset()
+    env.step(1)
+    env.step(1)  # 1 m driven, 1 m left
+    ts = env.step(0)
+    assert ts.last() and env.metrics()["success"] == 0.0 and env.metrics()["spl"] == 0.0
+    assert env.metrics()["distance_to_goal"] == pytest.approx(1.0, abs=0.05)
+    assert ts.reward == pytest.approx(bonus - 0.01, abs=1e-3)
+
+
 def test_time_limit_truncates(open_room, tmp_path):
     env = _env(open_room, tmp_path, [_straight_episode()], max_steps=3)
     env.reset()

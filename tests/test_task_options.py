@@ -13,7 +13,8 @@ from mjav.errors import TaskOptionError
 from mjav.suite.navigation_tasks import COMMON_DEFAULTS, task_options
 
 BAD = [
-    ("success_distance", -1), ("success_distance", math.nan), ("max_steps", 0), ("max_steps", -5),
+    ("success_distance", -1), ("success_distance", math.nan), ("reward_distance", 0), ("reward_distance", "2"),
+    ("max_steps", 0), ("max_steps", -5),
     ("max_steps", 2.5), ("depth_size", 0), ("depth_size", "64"), ("num_goals", -1), ("num_goals", 0),
     ("slack_reward", math.nan), ("success_reward", math.inf), ("receiver_spacing", 0), ("scene", []),
     ("sound", "telefone"), ("head", "kemr"), ("heading_bin_deg", 0), ("heading_bin_deg", -10),

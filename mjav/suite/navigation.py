@@ -41,9 +41,11 @@ class RewardConfig:
     slack: float = -0.01
     success_reward: float = 10.0
     depth_penalty: float = -0.3
-    # reference paper §3.1 counts success when stop is called within 0.2 m (its reward text says 2 m; we
-    # use one distance for both so reward and metric agree; change it with success_distance=...)
+    # reference paper §3.1 counts success when stop is called within 0.2 m (its reward text says 2 m; by
+    # default one distance serves both so reward and metric agree; reward_distance=2.0 gives the text's)
     success_distance: float = 0.2
+    #: stopping within this distance earns ``success_reward`` (None: ``success_distance``)
+    reward_distance: float | None = None
 
 
 class NavigationTask(Task):
@@ -164,7 +166,8 @@ class NavigationTask(Task):
         reward = previous - self._distance + rc.slack  # + depth_penalty in get_reward once delivered
         self._stopped = motion == STOP
         success = self._stopped and self._distance <= rc.success_distance
-        if success:
+        rewarded = success if rc.reward_distance is None else self._stopped and self._distance <= rc.reward_distance
+        if rewarded:
             reward += rc.success_reward
         self._reward = reward
         self._metrics.record_step(result, self._distance, success=success,

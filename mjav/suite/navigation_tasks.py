@@ -65,7 +65,7 @@ def reward_for(reward: RewardOptions, gate: GateOptions | None) -> RewardConfig:
     """The reward constants; the gate's penalty only in gated tasks."""
     return RewardConfig(slack=reward.slack_reward, success_reward=reward.success_reward,
                         depth_penalty=gate.depth_penalty if gate is not None else 0.0,
-                        success_distance=reward.success_distance)
+                        success_distance=reward.success_distance, reward_distance=reward.reward_distance)
 
 
 def energy_for(energy: EnergyOptions, sensors: Mapping[str, tuple[SensorInfo, OptionGroup]], gps: bool,

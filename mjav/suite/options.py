@@ -83,6 +83,9 @@ class RewardOptions(OptionGroup):
     success_distance: float = option(0.2, real(0.0, lo_open=True))
     slack_reward: float = option(-0.01, real())
     success_reward: float = option(10.0, real())
+    #: stopping within this distance earns ``success_reward`` (None: ``success_distance``, so reward and
+    #: metric agree); the reference paper's reward text gives 2 m, its metric 0.2 m
+    reward_distance: float | None = option(None, optional(real(0.0, lo_open=True)))
 
 
 @dataclass(frozen=True)
