@@ -242,3 +242,19 @@ def test_a_campaign_for_some_agents_keeps_the_others_in_the_readme(tmp_path):
     readme = (tmp_path / "results" / "README.md").read_text()
     assert "| PointGoal | Depth | 64 | 0.500 [" in readme, readme
     assert "Agents evaluated: 1 of 7" in readme
+
+
+def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path, capsys):
+    """A worker killed mid-run (the OOM killer, 2026-12-16): one line, and an exit code a supervisor can
+    tell from a config error (1), so it can start the campaign again."""
+    from mjav.envs.vec import EnvWorkerError
+    from train import campaign
+
+    def worker_killed(self):
+        raise EnvWorkerError("env worker 0 (envs 0-7) failed: its pipe closed during step (exit code -9)")
+
+    monkeypatch.setattr(campaign.Campaign, "run", worker_killed)
+    code = campaign.main(["--frames", "4M", "--runs-dir", str(tmp_path / "runs"), "--results-dir", str(tmp_path / "out")])
+    assert code == campaign.EXIT_WORKER_DIED == 75
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exit code -9" in err[0] and "continue with the same command" in err[0], err

@@ -33,9 +33,11 @@ from typing import Any
 import torch
 
 from mjav.cache import atomic_file, atomic_write_bytes
+from mjav.envs.vec import EnvWorkerError
 from mjav.paths import cache_dir
 from mjav.rl.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
+from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.reference_tables import read_curve, read_report
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
@@ -51,6 +53,8 @@ PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=1
             "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar"]
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
+#: exit code when an env worker died (killed, out of memory): restartable, unlike a config error (1)
+EXIT_WORKER_DIED = 75  # EX_TEMPFAIL
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 
 
@@ -166,7 +170,7 @@ class Campaign:
         recorded = load_config(path)
         drift = config_drift(recorded, cfg)
         for key in FOLLOWED_KEYS:
-            old, new = _flat(recorded).get(key), _flat(cfg).get(key)
+            old, new = flat(recorded).get(key), flat(cfg).get(key)
             if old != new:
                 self.log(f"campaign: {agent}: {key} {old} -> {new} (it follows the scheduled agent's newest test "
                          f"evaluation); the run continues, its multiplier adapting from where it was")
@@ -318,36 +322,6 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
             torch.save(payload, tmp)
 
 
-#: keys a run's config and the campaign's may differ in: the budget (each training segment sets it) and
-#: settings of the machine that leave what is learned alone (a run may continue on another machine)
-FREE_KEYS = frozenset({"frames", "runner.max_iterations", "device", "env.num_workers", "env.start_method",
-                       "env.step_timeout", "threads.act", "threads.update", "runner.logger", "runner.log_interval",
-                       "runner.save_interval"})
-
-
-#: keys the campaign sets from another agent's results, which change between milestones: the constrained
-#: agent's budget is the scheduled agent's depth energy at its newest test evaluation (2M, then 4M)
-FOLLOWED_KEYS = ("constraint.budget_joules",)
-
-
-def _flat(cfg: Any, prefix: str = "") -> dict[str, Any]:
-    if not isinstance(cfg, dict):
-        return {prefix: cfg}
-    out: dict[str, Any] = {}
-    for key, value in cfg.items():
-        out.update(_flat(value, f"{prefix}{key}."))
-    return {k.rstrip("."): v for k, v in out.items()}
-
-
-def config_drift(recorded: dict, wanted: dict) -> list[str]:
-    """``"key=recorded, where the campaign sets wanted"`` for every setting outside ``FREE_KEYS`` and
-    ``FOLLOWED_KEYS`` that differs."""
-    old, new = _flat(recorded), _flat(wanted)
-    return [f"{key}={old.get(key)!r}, where the campaign sets {new.get(key)!r}"
-            for key in sorted(old.keys() | new.keys())
-            if key not in FREE_KEYS and key not in FOLLOWED_KEYS and old.get(key) != new.get(key)]
-
-
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
     """Write ``rows`` (sorted by frames) as ``curve.csv``, atomically."""
     rows = sorted(rows, key=lambda r: int(r["frames"]))
@@ -395,6 +369,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"train.campaign: stopped by {exc}; nothing finished is lost (at most one save interval of "
               f"training); continue with the same command", file=sys.stderr, flush=True)
         return 128 + exc.signum
+    except EnvWorkerError as exc:  # e.g. a worker killed by the OOM killer: the next start continues
+        print(f"train.campaign: {str(exc).splitlines()[0]}; nothing finished is lost (at most one save interval "
+              f"of training); continue with the same command (exit code {EXIT_WORKER_DIED}: restartable)",
+              file=sys.stderr, flush=True)
+        return EXIT_WORKER_DIED
     return 0
 
 
