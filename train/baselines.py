@@ -22,16 +22,13 @@ def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") 
         raise ValueError(f"baseline {name!r}: use 'oracle' or 'random'")
     from mjav.policies import GreedyGeodesic, run_episodes
     from mjav.rl.config import env_factory
-    from mjav.rl.flops import with_model_flops
-    from mjav.rl.training import prepare_scenes
+    from mjav.rl.training import prepared_env_config
 
     t0 = time.perf_counter()
     # the env evaluate() builds for its env 0 of 1: the config's scenes, environment options, fixed episodes
     # and the agent's encoder FLOPs (so the energy column compares), not the suite's default test scenes
     cfg = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "num_episodes": episodes}}}
-    prepare_scenes(cfg, split)
-    if not cfg["env"]["task_kwargs"].get("encoder_flops"):
-        cfg = with_model_flops(cfg, split)
+    cfg = prepared_env_config(cfg, split)
     e = cfg["env"]
     env = env_factory(cfg, split, episode_stride=1)(0, 0)
     try:

@@ -22,7 +22,7 @@ from mjav.rl.constrained import LagrangianEnergy
 from mjav.rl.flops import with_model_flops
 from mjav.rl.runner import MjavRunner
 
-__all__ = ["env_factory", "make_env", "prepare_scenes", "resume_from", "seed_everything", "train", "train_cfg",
+__all__ = ["env_factory", "make_env", "prepare_scenes", "prepared_env_config", "resume_from", "seed_everything", "train", "train_cfg",
            "wrap_constraint"]
 
 
@@ -48,16 +48,24 @@ def prepare_scenes(cfg: dict, split: str) -> None:
     prepare_task(e["task"], e["task_kwargs"], scene_refs(e["domain"], options))
 
 
+def prepared_env_config(cfg: dict, split: str | None = None) -> dict:
+    """``cfg`` ready to build its envs: options checked (a bad one is refused before any bake), the
+    split's scenes baked in this process, and the actor's encoder FLOPs set unless
+    ``env.task_kwargs.encoder_flops`` gives them."""
+    from mjav.suite.navigation_tasks import task_options
+
+    task_options(cfg["env"]["task"], cfg["env"]["task_kwargs"])
+    prepare_scenes(cfg, split or cfg["env"]["split"])
+    if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
+        cfg = with_model_flops(cfg, split)
+    return cfg
+
+
 def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None, base_seed: int | None = None,
              episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
     """The config's MjavVecEnv (energy tracked when the config has a constraint); each observation is
     charged the FLOPs of the config's own actor unless ``env.task_kwargs.encoder_flops`` sets them."""
-    from mjav.suite.navigation_tasks import task_options
-
-    task_options(cfg["env"]["task"], cfg["env"]["task_kwargs"])  # a bad option is refused before any bake
-    prepare_scenes(cfg, split or cfg["env"]["split"])
-    if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
-        cfg = with_model_flops(cfg, split)
+    cfg = prepared_env_config(cfg, split)
     e = cfg["env"]
     constraint = cfg.get("constraint")
     return MjavVecEnv(
