@@ -20,13 +20,14 @@ so the first steps, before such a step has been timed, are not cut short. A numb
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import multiprocessing.connection as mp_connection
 import os
 import sys
 import time
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import dm_env
@@ -334,27 +335,21 @@ def _main_rerun_reason(factory: EnvFactory) -> str | None:
     return None
 
 
-class _main_module_kept_out:
+@contextlib.contextmanager
+def _main_module_kept_out(active: bool) -> Iterator[None]:
     """While a process starts: hide the main module's file and spec, so the child does not re-run it."""
-
-    def __init__(self, active: bool) -> None:
-        self.main = sys.modules.get("__main__") if active else None
-        self.saved: dict[str, Any] = {}
-
-    def __enter__(self) -> None:
-        if self.main is None:
-            return
-        for key in ("__file__", "__spec__"):
-            if key in vars(self.main):
-                self.saved[key] = vars(self.main)[key]
-        self.main.__dict__.pop("__file__", None)
-        self.main.__spec__ = None
-
-    def __exit__(self, *exc: object) -> None:
-        if self.main is None:
-            return
-        self.main.__dict__.pop("__spec__", None)
-        self.main.__dict__.update(self.saved)
+    main = sys.modules.get("__main__") if active else None
+    if main is None:
+        yield
+        return
+    saved = {key: vars(main)[key] for key in ("__file__", "__spec__") if key in vars(main)}
+    main.__dict__.pop("__file__", None)
+    main.__spec__ = None
+    try:
+        yield
+    finally:
+        main.__dict__.pop("__spec__", None)
+        main.__dict__.update(saved)
 
 
 def _context(start_method: str | None, factory: EnvFactory) -> mp.context.BaseContext:
