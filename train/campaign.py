@@ -169,8 +169,9 @@ class Campaign:
             return
         recorded = load_config(path)
         drift = config_drift(recorded, cfg)
+        was, now = flat(recorded), flat(cfg)
         for key in FOLLOWED_KEYS:
-            old, new = flat(recorded).get(key), flat(cfg).get(key)
+            old, new = was.get(key), now.get(key)
             if old != new:
                 self.log(f"campaign: {agent}: {key} {old} -> {new} (it follows the scheduled agent's newest test "
                          f"evaluation); the run continues, its multiplier adapting from where it was")
