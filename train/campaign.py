@@ -45,12 +45,15 @@ ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sp
 #: the protocol, the same for every agent: 16 envs on any machine (so frames per iteration do not
 #: depend on the core count), 150-step rollouts, save every 25 iterations (60k frames), and the CNN
 #: encoders in bf16 where this machine times them faster (``auto``, mjav.rl.precision: the weights stay
-#: fp32, so a run continues on a machine without AMX in fp32); and two changes from the reference paper's
-#: PPO for every agent, with their evidence in docs/campaign.md: 4 recurrent mini-batches (4x the
-#: gradient steps per frame at the same compute) and the polar GPS encoding (distance, cos, sin)
+#: fp32, so a run continues on a machine without AMX in fp32); and three changes from the reference
+#: paper's PPO for every agent, with their evidence in docs/campaign.md: 4 recurrent mini-batches (4x the
+#: gradient steps per frame at the same compute), the polar GPS encoding (distance, cos, sin) and the
+#: entropy coefficient 0.02 instead of 0.2 (with 0.2 the audio-visual agent never succeeded in 660k
+#: frames; with 0.02 it succeeded on 5.6% of its training episodes by 160k)
 PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10",
             "runner.actor.encoder_precision=auto",
-            "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar"]
+            "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar",
+            "runner.algorithm.entropy_coef=0.02"]
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 #: exit code when an env worker died (killed, out of memory): restartable, unlike a config error (1)
