@@ -258,3 +258,30 @@ def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path,
     assert code == campaign.EXIT_WORKER_DIED == 75
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exit code -9" in err[0] and "continue with the same command" in err[0], err
+
+
+def test_the_readme_status_quotes_each_shipped_curves_newest_point():
+    """README's "Where it stands" names every agent with a shipped curve and its newest val point, as the
+    curve has it (success to 2 places, SPL to 3): a committed curve point without the README moved fails."""
+    import re
+    from pathlib import Path
+
+    from train.reference_tables import read_curve
+
+    root = Path(__file__).resolve().parent.parent
+    readme = root.joinpath("README.md").read_text()
+    status = readme[readme.index("Where it stands"):]
+    status = status[:status.index("\n\n")]
+    curves = sorted((root / "docs" / "results" / "reference").glob("*/curve.csv"))
+    for path in curves:
+        agent, rows = path.parent.name, read_curve(path)
+        if not rows:
+            continue
+        newest = max(rows, key=lambda r: int(r["frames"]))
+        frames = int(newest["frames"])
+        want = (f"val success {float(newest['success']):.2f}, SPL {float(newest['spl']):.3f} at "
+                f"{frames:,} frames")
+        found = re.search(rf"`{agent}`.*?(val\s+success\s+[\d.]+,\s+SPL\s+[\d.]+\s+at\s+[\d,]+\s+frames)", status, re.S)
+        assert found is not None, f"README.md 'Where it stands' does not quote {agent}'s curve: add '{want}'"
+        quoted = " ".join(found.group(1).split())
+        assert quoted == want, f"README.md 'Where it stands' quotes {quoted!r} for {agent}; {path} says '{want}'"
