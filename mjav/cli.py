@@ -56,19 +56,23 @@ def bake_main(argv: list[str] | None = None) -> None:
         refs = scene_refs(args.domain, {"scene": args.scene, "split": args.split or "train", "path": args.path})
     except SceneSourceError as e:
         ap.error(str(e))  # one line, exit status 2
+    from mjav.suite.physics import scene_bundle
+
     if args.spectrograms:
-        from mjav.suite.audio import prepare_audio
+        from mjav.sensors.spectrogram import AudioOptions, prepare_bundles
 
         for ref in refs:
+            bundle = scene_bundle(ref)  # the task's default grid and 48 goal candidates, as the sensor's bundle
             for sound in args.sound:
                 t0 = time.perf_counter()
-                table = {"sound": sound, "head": args.head, "heading_bin_deg": args.heading_bin, "seed": args.audio_seed}
-                (tab,) = prepare_audio([ref], spacing=args.spacing, table=table, num_workers=args.workers)
+                options = AudioOptions(receiver_spacing=args.spacing, sound=sound, head=args.head,
+                                       heading_bin_deg=args.heading_bin, audio_seed=args.audio_seed,
+                                       spectrogram_table="bake")  # built and verified in full (rebuilt if corrupt)
+                (tab,) = prepare_bundles(options, [bundle], num_workers=args.workers)
                 print(f"{getattr(ref, 'name', ref)} / {sound}: spectrogram table {tab.data.shape} in "
                       f"{time.perf_counter() - t0:.1f} s, {tab.path.stat().st_size / 1e9:.2f} GB at {tab.path}")
         return
     from mjav.acoustics.points import scene_acoustics
-    from mjav.suite.physics import scene_bundle
 
     for ref in refs:
         bundle = scene_bundle(ref)  # the task's default grid and 48 goal candidates, as the sensor's bundle

@@ -282,13 +282,12 @@ def test_reference_decay_replaces_a_band_that_runs_away_from_the_others():
 def test_a_bundles_bake_points_are_its_goals_and_lattice_at_source_and_ear_height(monkeypatch):
     """scene_acoustics bakes at scene_points (one definition) with the bundle's own goals and navgrid."""
     from mjav.acoustics import points
-    from mjav.suite import audio
     from mjav.suite.physics import scene_bundle
 
     bundle = scene_bundle("room_0")
     seen = {}
     monkeypatch.setattr(points, "bake", lambda scene, src, rec, params, **kw: seen.update(src=src, rec=rec))
-    audio.scene_acoustics(bundle, 0.5)
+    points.scene_acoustics(bundle, 0.5)
     p, z0 = AcousticParams(), bundle.scene.floor_height
     assert np.array_equal(seen["src"][:, :2], bundle.goals) and np.allclose(seen["src"][:, 2], z0 + p.source_height)
     assert np.array_equal(seen["rec"][:, :2], bundle.navgrid.sample_points(0.5))
