@@ -31,7 +31,7 @@ def no_scene_work(monkeypatch):
         raise AssertionError("scene work started before the options were checked")
 
     monkeypatch.setattr(navigation_tasks, "scene_bundle", forbidden)
-    monkeypatch.setattr(navigation_tasks, "_scene_refs", forbidden)
+    monkeypatch.setattr(navigation_tasks, "scene_refs", forbidden)
 
 
 @pytest.mark.parametrize("option,value", BAD, ids=[f"{o}={v!r}" for o, v in BAD])

@@ -40,11 +40,6 @@ COMMON_DEFAULTS: dict[str, Any] = defaults(COMMON_OPTIONS)
 GATED_DEFAULTS: dict[str, Any] = defaults(GATED_OPTIONS)
 
 
-def _scene_refs(domain: str, kw: dict) -> list:
-    """The domain's scene references for the (checked) task options: the scene-source registry's answer."""
-    return scene_refs(domain, kw)
-
-
 # ---------------------------------------------------------------------- the builders
 def task_sensors(sensors: Sequence[OptionGroup]) -> dict[str, tuple[SensorInfo, OptionGroup]]:
     """Sensor name -> (its registration, its options), for a task's sensor option groups."""
@@ -85,7 +80,7 @@ def energy_for(energy: EnergyOptions, sensors: Mapping[str, tuple[SensorInfo, Op
 
 
 def load_scenes(refs: list, episodes: EpisodeOptions) -> dict:
-    """Scene name -> bundle (scene, grid, goals) of the scenes ``refs`` (``_scene_refs`` of a domain)."""
+    """Scene name -> bundle (scene, grid, goals) of the scenes ``refs`` (a domain's ``scene_refs``)."""
     params = EpisodeParams(min_geodesic=episodes.min_geodesic, max_geodesic=episodes.max_geodesic,
                            num_goals=episodes.num_goals)
     bundles = {}
@@ -141,7 +136,7 @@ def navigation_env(domain: str, name: str, scene: SceneOptions, episodes: Episod
                           energy=energy_for(energy, by_name, gps, gate_mode is not None, num_actions),
                           energy_reward_scale=energy.energy_reward_scale)
     # after every option and the energy profile are checked
-    scenes = load_scenes(_scene_refs(domain, scene.as_kwargs()), episodes)
+    scenes = load_scenes(scene_refs(domain, scene.as_kwargs()), episodes)
     return Environment(task, physics_for(scenes, build, controller), episodes_for(scenes, scene, episodes))
 
 
