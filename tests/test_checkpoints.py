@@ -239,3 +239,55 @@ def _kill_rounds(run: Path, tmp_path: Path, plan: list, rng: random.Random, proc
     assert not _temporaries(run)
     done = _complete(run)
     assert done == list(range(done[-1] + 1)), "every iteration's checkpoint exists exactly once, none lost"
+
+
+# ----------------------------------------------------------------------------------------------- stops save
+def _tiny_cfg():
+    # saves only at iteration 0 (and at the end): a stop later in the run finds no periodic checkpoint to fall back on
+    return build_config("pointgoal", "test", ["env.num_envs=1", "runner.num_steps_per_env=2", "runner.max_iterations=6",
+                                              "runner.save_interval=100"])
+
+
+def test_a_dead_env_worker_mid_rollout_saves_the_last_finished_iteration(tmp_path: Path, monkeypatch) -> None:
+    from mjav.envs.vec import EnvWorkerError, MjavVecEnv
+    from mjav.rl.training import train
+
+    steps, step = [0], MjavVecEnv.step
+
+    def dies_in_iteration_3(self, actions):  # 2 steps an iteration: calls 7 and 8 are iteration 3's rollout
+        steps[0] += 1
+        if steps[0] == 8:
+            raise EnvWorkerError("env worker 0 (envs 0-0) failed: its pipe closed during step (exit code -9)")
+        return step(self, actions)
+
+    monkeypatch.setattr(MjavVecEnv, "step", dies_in_iteration_3)
+    with pytest.raises(EnvWorkerError):
+        train(_tiny_cfg(), tmp_path / "run")
+    assert [p.name for p in checkpoint_files(tmp_path / "run")] == ["model_0.pt", "model_2.pt"]
+    assert load_checkpoint(tmp_path / "run" / "model_2.pt")["iter"] == 2, "the state after iteration 2's update"
+    monkeypatch.setattr(MjavVecEnv, "step", step)
+    runner = train(_tiny_cfg(), tmp_path / "run", resume=tmp_path / "run")
+    assert runner.current_learning_iteration == 5, "continued with iteration 3 and finished the run"
+    assert "update" not in vars(runner.alg), "the update wrapper is removed after the run"
+
+
+def test_a_sigterm_inside_an_update_waits_for_it_and_saves_that_iteration(tmp_path: Path, monkeypatch, capsys) -> None:
+    from mjav.rl import ppo
+
+    updates, update = [0], ppo.SegmentPPO.update
+
+    def killed_during_the_second(self):
+        updates[0] += 1
+        if updates[0] == 2:
+            os.kill(os.getpid(), signal.SIGTERM)  # lands inside iteration 1's update
+            time.sleep(0.05)
+        return update(self)
+
+    monkeypatch.setattr(ppo.SegmentPPO, "update", killed_during_the_second)
+    run = tmp_path / "pointgoal" / "r"
+    code = train_main([*TINY, "--set", "runner.save_interval=100", "--iterations", "6",
+                       "--log-dir", str(tmp_path), "--run-name", "r"])
+    assert code == 128 + signal.SIGTERM and updates[0] == 2, "stopped right after the update it interrupted"
+    assert [p.name for p in checkpoint_files(run)] == ["model_0.pt", "model_1.pt"]
+    assert load_checkpoint(run / "model_1.pt")["iter"] == 1
+    assert "mjav-train: stopped by SIGTERM; last checkpoint model_1.pt" in capsys.readouterr().err

@@ -14,7 +14,8 @@ milestone it evaluates the baselines (the geodesic oracle and the random policy)
 episodes and writes ``README.md`` with both tables.
 
 Every step reads its state from files, so the campaign is idempotent: killed at any moment and
-started again, it continues from the newest checkpoint that loads (at most one save interval lost),
+started again, it continues from the newest checkpoint that loads (a SIGTERM, Ctrl-C or a dead env
+worker saves the last finished iteration first; a SIGKILL loses at most one save interval),
 skips curve points and evaluations already written, and never repeats a finished agent. Runs live
 outside the repository (``--runs-dir``, default the user cache). On a machine without the run
 folders it starts each agent from the weights of its last milestone in the results folder, with a
@@ -370,12 +371,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         raise SystemExit(f"train.campaign: {exc}") from None
     except TrainingInterrupted as exc:
-        print(f"train.campaign: stopped by {exc}; nothing finished is lost (at most one save interval of "
-              f"training); continue with the same command", file=sys.stderr, flush=True)
+        print(f"train.campaign: stopped by {exc}; nothing finished is lost (training saved its last finished "
+              f"iteration); continue with the same command", file=sys.stderr, flush=True)
         return 128 + exc.signum
     except EnvWorkerError as exc:  # e.g. a worker killed by the OOM killer: the next start continues
-        print(f"train.campaign: {str(exc).splitlines()[0]}; nothing finished is lost (at most one save interval "
-              f"of training); continue with the same command (exit code {EXIT_WORKER_DIED}: restartable)",
+        print(f"train.campaign: {str(exc).splitlines()[0]}; nothing finished is lost (training saved its last "
+              f"finished iteration); continue with the same command (exit code {EXIT_WORKER_DIED}: restartable)",
               file=sys.stderr, flush=True)
         return EXIT_WORKER_DIED
     return 0

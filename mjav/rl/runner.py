@@ -2,7 +2,9 @@
 
 Checkpoint ``model_<k>.pt`` holds the state after iteration ``k`` (0-based): tensors and plain containers
 only, written atomically and read back with ``torch.load(weights_only=True)`` (``mjav.rl.checkpoints``).
-Resuming from it continues with iteration k + 1.
+Resuming from it continues with iteration k + 1. A run stopped by SIGTERM / SIGINT or by a dead env worker
+also saves its last finished iteration on the way out, so it loses the iteration in progress, not a save
+interval (60k frames, ~8 minutes of the reference campaign).
 """
 from __future__ import annotations
 
@@ -18,8 +20,9 @@ from rsl_rl.utils import resolve_callable
 from rsl_rl.utils.logger import Logger
 from tqdm import tqdm
 
+from mjav.envs.vec import EnvWorkerError
 from mjav.rl.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from mjav.rl.interrupt import signals_deferred
+from mjav.rl.interrupt import TrainingInterrupted, signals_deferred
 
 __all__ = ["CheckpointError", "MjavRunner", "load_checkpoint"]
 
@@ -74,9 +77,42 @@ class MjavRunner(OnPolicyRunner):
         super().__init__(env, {**train_cfg, "algorithm": algorithm}, log_dir=log_dir, device=device)
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
-        """rsl-rl's loop, with the console table every ``log_interval`` iterations and a progress bar."""
+        """rsl-rl's loop, with the console table every ``log_interval`` iterations and a progress bar.
+
+        Stopped by a signal or a dead env worker, it saves the last finished iteration, then re-raises.
+        """
         self.logger = _PeriodicLogger(self.logger, int(self.cfg.get("log_interval", 1)), num_learning_iterations)
-        super().learn(num_learning_iterations, init_at_random_ep_len)
+        finished = [self.current_learning_iteration - 1]  # the loaded (or initial) state's iteration
+        update = self.alg.update
+
+        def whole_update() -> dict:
+            # A stop arriving inside the update waits for its end: weights are never saved half-updated.
+            with signals_deferred():
+                losses = update()
+                finished[0] += 1
+            return losses
+
+        self.alg.update = whole_update  # rsl-rl's loop calls self.alg.update(); the instance attribute wraps it
+        try:
+            super().learn(num_learning_iterations, init_at_random_ep_len)
+        except (TrainingInterrupted, EnvWorkerError):
+            self._save_finished(finished[0])
+            raise
+        finally:
+            del self.alg.update
+
+    def _save_finished(self, iteration: int) -> None:
+        """Save the state after ``iteration`` (the rollout in progress is dropped) unless it is saved already.
+
+        The weights and optimizer are those of the iteration's update; a constraint's multiplier is the
+        one in force (it adapts at episode ends, so it may include part of the dropped rollout).
+        """
+        if iteration < 0 or self.logger.writer is None:
+            return
+        path = Path(self.logger.log_dir) / f"model_{iteration}.pt"
+        if not path.exists():
+            self.current_learning_iteration = iteration
+            self.save(str(path))
 
     def save(self, path: str, infos: dict | None = None) -> None:
         """Save models, optimizer, iteration and (plain) infos, including the constraint's multiplier.
