@@ -2,7 +2,7 @@
 
 Checkpoint ``model_<k>.pt`` holds the state after iteration ``k`` (0-based): tensors and plain containers
 only, written atomically and read back with ``torch.load(weights_only=True)`` (``mjav.rl.checkpoints``).
-Resuming from it continues with iteration k + 1. A run stopped by SIGTERM / SIGINT or by a dead env worker
+Resuming from it continues with iteration k + 1. A run stopped by SIGTERM / SIGINT / Ctrl-C or a dead env worker
 also saves its last finished iteration on the way out, so it loses the iteration in progress, not a save
 interval (60k frames, ~8 minutes of the reference campaign).
 """
@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from mjav.envs.vec import EnvWorkerError
 from mjav.rl.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from mjav.rl.interrupt import TrainingInterrupted, signals_deferred
+from mjav.rl.interrupt import signals_deferred
 
 __all__ = ["CheckpointError", "MjavRunner", "load_checkpoint"]
 
@@ -79,7 +79,7 @@ class MjavRunner(OnPolicyRunner):
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl-rl's loop, with the console table every ``log_interval`` iterations and a progress bar.
 
-        Stopped by a signal or a dead env worker, it saves the last finished iteration, then re-raises.
+        Stopped by a signal, a KeyboardInterrupt or a dead env worker, it saves the last finished iteration, then re-raises.
         """
         self.logger = _PeriodicLogger(self.logger, int(self.cfg.get("log_interval", 1)), num_learning_iterations)
         finished = [self.current_learning_iteration - 1]  # the loaded (or initial) state's iteration
@@ -95,7 +95,7 @@ class MjavRunner(OnPolicyRunner):
         self.alg.update = whole_update  # rsl-rl's loop calls self.alg.update(); the instance attribute wraps it
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
-        except (TrainingInterrupted, EnvWorkerError):
+        except (KeyboardInterrupt, EnvWorkerError):  # TrainingInterrupted (a signal) is a KeyboardInterrupt
             self._save_finished(finished[0])
             raise
         finally:
