@@ -49,8 +49,8 @@ ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sp
 #: fp32, so a run continues on a machine without AMX in fp32); and three changes from the reference
 #: paper's PPO for every agent, with their evidence in docs/campaign.md: 4 recurrent mini-batches (4x the
 #: gradient steps per frame at the same compute), the polar GPS encoding (distance, cos, sin) and the
-#: entropy coefficient 0.02 instead of 0.2 (with 0.2 the audio-visual agent never succeeded in 660k
-#: frames; with 0.02 it succeeded on 5.6% of its training episodes by 160k)
+#: entropy coefficient 0.02 instead of 0.2 (with 0.2 the audio-visual agent never succeeded in 662k
+#: frames; with 0.02 its val success was 0.20 at 252k)
 PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10",
             "runner.actor.encoder_precision=auto",
             "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar",
@@ -59,6 +59,8 @@ CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 #: exit code when an env worker died (killed, out of memory): restartable, unlike a config error (1)
 EXIT_WORKER_DIED = 75  # EX_TEMPFAIL
+#: what the one-line exit message of a stopped campaign says to do (a signal or a dead env worker)
+GO_ON = "nothing finished is lost (training saved its last finished iteration); continue with the same command"
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 
 
@@ -371,12 +373,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         raise SystemExit(f"train.campaign: {exc}") from None
     except TrainingInterrupted as exc:
-        print(f"train.campaign: stopped by {exc}; nothing finished is lost (training saved its last finished "
-              f"iteration); continue with the same command", file=sys.stderr, flush=True)
+        print(f"train.campaign: stopped by {exc}; {GO_ON}", file=sys.stderr, flush=True)
         return 128 + exc.signum
     except EnvWorkerError as exc:  # e.g. a worker killed by the OOM killer: the next start continues
-        print(f"train.campaign: {str(exc).splitlines()[0]}; nothing finished is lost (training saved its last "
-              f"finished iteration); continue with the same command (exit code {EXIT_WORKER_DIED}: restartable)",
+        print(f"train.campaign: {str(exc).splitlines()[0]}; {GO_ON} (exit code {EXIT_WORKER_DIED}: restartable)",
               file=sys.stderr, flush=True)
         return EXIT_WORKER_DIED
     return 0

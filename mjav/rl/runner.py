@@ -79,7 +79,8 @@ class MjavRunner(OnPolicyRunner):
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl-rl's loop, with the console table every ``log_interval`` iterations and a progress bar.
 
-        Stopped by a signal, a KeyboardInterrupt or a dead env worker, it saves the last finished iteration, then re-raises.
+        Stopped by a signal, a KeyboardInterrupt or a dead env worker, it saves the last finished iteration,
+        then re-raises.
         """
         self.logger = _PeriodicLogger(self.logger, int(self.cfg.get("log_interval", 1)), num_learning_iterations)
         finished = [self.current_learning_iteration - 1]  # the loaded (or initial) state's iteration
