@@ -271,6 +271,33 @@ def test_a_dead_env_worker_mid_rollout_saves_the_last_finished_iteration(tmp_pat
     assert "update" not in vars(runner.alg), "the update wrapper is removed after the run"
 
 
+def test_mjav_train_reports_a_dead_env_worker_in_one_line_and_exits_restartable(tmp_path: Path, monkeypatch,
+                                                                                 capsys) -> None:
+    from mjav.envs.vec import EnvWorkerError, MjavVecEnv
+
+    steps, step = [0], MjavVecEnv.step
+
+    def dies_in_iteration_3(self, actions):
+        steps[0] += 1
+        if steps[0] == 8:
+            raise EnvWorkerError("env worker 0 (envs 0-0) failed: its pipe closed during step (exit code -9)\n"
+                                 "  last episode: room_0 #3")
+        return step(self, actions)
+
+    monkeypatch.setattr(MjavVecEnv, "step", dies_in_iteration_3)
+    run = tmp_path / "pointgoal" / "r"
+    code = train_main([*TINY, "--set", "runner.save_interval=100", "--iterations", "6",
+                       "--log-dir", str(tmp_path), "--run-name", "r"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 75, "EX_TEMPFAIL: a supervisor restarts it, unlike a config error's 1"
+    assert err[-1] == (f"mjav-train: env worker 0 (envs 0-0) failed: its pipe closed during step (exit code -9); "
+                       f"last checkpoint model_2.pt; continue with: mjav-train --resume {run}"), err
+    assert not any("Traceback" in line for line in err)
+    monkeypatch.setattr(MjavVecEnv, "step", step)
+    assert train_main(["--resume", str(run)]) == 0
+    assert load_checkpoint(latest_checkpoint(run))["iter"] == 5, "the resumed run finished all 6 iterations"
+
+
 def test_a_sigterm_inside_an_update_waits_for_it_and_saves_that_iteration(tmp_path: Path, monkeypatch, capsys) -> None:
     from mjav.rl import ppo
 

@@ -58,7 +58,7 @@ PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=1
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 #: exit code when an env worker died (killed, out of memory): restartable, unlike a config error (1)
-EXIT_WORKER_DIED = 75  # EX_TEMPFAIL
+EXIT_WORKER_DIED = EnvWorkerError.exit_code
 #: what the one-line exit message of a stopped campaign says to do (a signal or a dead env worker)
 GO_ON = "nothing finished is lost (training saved its last finished iteration); continue with the same command"
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"

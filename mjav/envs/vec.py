@@ -50,6 +50,10 @@ RESET_TIMEOUT_FACTOR = 5.0
 class EnvWorkerError(MjavError, RuntimeError):
     """An environment worker raised, died or stopped answering."""
 
+    #: the exit status of a command line stopped by one (EX_TEMPFAIL): restartable, unlike a config error (1),
+    #: since the worker may have been killed from outside (the OOM killer) and a resumed run continues
+    exit_code = 75
+
 
 class MjavVecEnv(VecEnv):
     """``num_envs`` environments in ``num_workers`` processes, stepped in lock-step."""

@@ -10,6 +10,7 @@ import os
 import sys
 from pathlib import Path
 
+from mjav.envs.vec import EnvWorkerError
 from mjav.results import RATES_NOTE
 from mjav.rl.checkpoints import CheckpointError, checkpoint_files, latest_checkpoint
 from mjav.rl.config import (ConfigError, apply_overrides, build_config, describe_budget, load_config, parse_frames,
@@ -30,7 +31,8 @@ TRAIN_DOC = """Headless PPO training of the reference paper's agents on any ``mj
 
 A run directory holds ``config.yaml`` (the full config), ``model_<k>.pt`` checkpoints and tensorboard logs.
 Both are written atomically; ``--resume`` continues the newest checkpoint that loads. SIGTERM / Ctrl-C stop
-the run cleanly (a save in progress is finished first) with exit code 128 + the signal number.
+the run cleanly (a save in progress is finished first) with exit code 128 + the signal number; a dead env
+worker saves the last finished iteration too and exits with 75 (restartable: resume the run).
 """
 
 EVAL_DOC = """Evaluate a checkpoint (or a random policy) on a split's fixed episodes; write JSON and a markdown table.
@@ -84,6 +86,13 @@ def _cli_overrides(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _go_on(run_dir: Path | None) -> str:
+    """What a stopped ``mjav-train`` says: its last checkpoint and the command that continues the run."""
+    done = checkpoint_files(run_dir) if run_dir is not None and run_dir.is_dir() else []
+    last = f"last checkpoint {done[-1].name}" if done else "no checkpoint yet"
+    return f"{last}; continue with: mjav-train --resume {run_dir}"
+
+
 def train_main(argv: list[str] | None = None) -> int:
     """Console entry point of ``mjav-train``."""
     args = _train_parser().parse_args(argv)
@@ -109,10 +118,11 @@ def train_main(argv: list[str] | None = None) -> int:
     except (ConfigError, CheckpointError) as exc:
         raise SystemExit(f"mjav-train: {exc}") from None
     except TrainingInterrupted as exc:
-        done = checkpoint_files(run_dir) if run_dir is not None and run_dir.is_dir() else []
-        last = f"last checkpoint {done[-1].name}" if done else "no checkpoint yet"
-        print(f"mjav-train: stopped by {exc}; {last}; continue with: mjav-train --resume {run_dir}", file=sys.stderr)
+        print(f"mjav-train: stopped by {exc}; {_go_on(run_dir)}", file=sys.stderr)
         return 128 + exc.signum
+    except EnvWorkerError as exc:  # a worker raised, died (the OOM killer) or hung: the run saved what finished
+        print(f"mjav-train: {str(exc).splitlines()[0]}; {_go_on(run_dir)}", file=sys.stderr)
+        return EnvWorkerError.exit_code
     print(f"run folder: {run_dir}")
     if args.eval > 0:
         for extra in ([], ["--random"]):
