@@ -184,3 +184,24 @@ def test_episode_log_means_only_numeric_metrics() -> None:
     assert set(log) == {"Metrics/success", "Metrics/spl"}
     assert log["Metrics/success"].tolist() == [1.0, 0.0] and log["Metrics/spl"].tolist() == [0.5]
     assert episode_log([]) == {}
+
+
+
+def _worker_thread_names() -> list[str]:
+    from mjav.envs.worker import SuiteEnvFactory
+
+    with MjavVecEnv(SuiteEnvFactory("pointgoal", scenes=("room_0",), split="val", task_kwargs={"depth_size": 16}),
+                    num_envs=1, num_workers=1, start_method="spawn") as env:
+        env.step(torch.tensor([1]))  # a rendered frame: llvmpipe has started whatever threads it starts
+        task = f"/proc/{env._procs[0].pid}/task"
+        return [open(f"{task}/{t}/comm").read().strip() for t in os.listdir(task)]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="reads thread names from /proc (Linux)")
+def test_workers_render_depth_without_rasteriser_threads(monkeypatch) -> None:
+    monkeypatch.setenv("LP_NUM_THREADS", "2")  # the control: a variable the user sets is kept
+    if not any(n.startswith("llvmpipe") for n in _worker_thread_names()):
+        pytest.skip("depth is not rendered by Mesa llvmpipe here")
+    monkeypatch.delenv("LP_NUM_THREADS")
+    names = _worker_thread_names()
+    assert not [n for n in names if n.startswith("llvmpipe")], names

@@ -17,18 +17,24 @@ import dm_env
 import numpy as np
 
 
-WORKER_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: what each worker process asks of its libraries: one BLAS/OpenMP thread, and Mesa's llvmpipe rendering
+#: in the calling thread (0: no rasteriser threads; by default it starts one per core in every worker)
+WORKER_THREAD_VARS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                      "LP_NUM_THREADS": "0"}
 
 
 def one_thread_per_worker() -> None:
-    """Ask the BLAS/OpenMP libraries of worker processes started from now on for one thread each.
+    """Ask the libraries of worker processes started from now on for one thread each (``WORKER_THREAD_VARS``).
 
     N workers on N cores, each spreading small matrix products over every core, measured 10-100x
-    slower products. Call before the first worker starts (it imports numpy); a variable the user
-    has set is kept.
+    slower products. Without llvmpipe's own threads a 128^2 depth frame took (``python -m mjav.bench``,
+    2-core Xeon, 2026-12-16, BENCHMARKS.md): one worker 3.36-3.39 -> 2.46-2.49 ms, two workers on a quiet
+    host 2.26-2.36 -> 2.17-2.39 (no change), two workers beside a training 2.57-2.67 -> 2.09-2.23; the
+    frames are bit-identical. Call before the first worker starts (it imports numpy); a variable the
+    user has set is kept.
     """
-    for var in WORKER_THREAD_VARS:
-        os.environ.setdefault(var, "1")
+    for var, value in WORKER_THREAD_VARS.items():
+        os.environ.setdefault(var, value)
 
 
 @dataclass(frozen=True)
