@@ -1,4 +1,5 @@
 """The depth sensor's private merged scene: the same frames as the model's own geoms, fewer draw calls."""
+import gc
 from types import SimpleNamespace
 
 import mujoco
@@ -114,3 +115,36 @@ def test_a_model_without_visual_geoms_renders_nothing_within_range():
     mujoco.mj_forward(model, data)
     assert sensor._scene.model.ngeom == 0 and (sensor.observe(SimpleNamespace(data=data)) == 10.0).all()
     sensor.close()
+
+
+def test_envs_of_one_scene_share_one_renderer_and_see_their_own_poses():
+    from mjav.sensors.depth_scene import SharedDepthView
+
+    bundle = scene_bundle("room_0")
+    first, second = NavPhysics(bundle), NavPhysics(bundle)  # two envs' physics of one scene: two models
+    rng = np.random.default_rng(3)
+    poses = [(*bundle.sampler.sample(rng).start_position, yaw) for yaw in (0.3, 2.0, 4.1)]
+    before = set(SharedDepthView._views)  # other tests' sensors, still open
+    alone = DepthSensor(first.model, 32, 32)
+    expect = []
+    for pose in poses:
+        first.set_robot_pose(*pose)
+        expect.append(alone.observe(first))
+    alone.close()
+    assert set(SharedDepthView._views) == before, "the last user's close closed the renderer"
+
+    a, b = DepthSensor(first.model, 32, 32), DepthSensor(second.model, 32, 32)
+    other_size = DepthSensor(second.model, 16, 16)
+    assert a._renderer is b._renderer and other_size._renderer is not a._renderer
+    assert len(set(SharedDepthView._views) - before) == 2
+    for i, pose in enumerate(poses):  # interleaved: each env at its own pose, rendered by the shared view
+        first.set_robot_pose(*pose)
+        second.set_robot_pose(*poses[-1 - i])
+        assert np.array_equal(a.observe(first), expect[i])
+        assert np.array_equal(b.observe(second), expect[-1 - i])
+    a.close()
+    assert np.array_equal(b.observe(second), expect[0]), "the other env's sensor still renders"
+    b.close()
+    del other_size  # dropped without close(): released when collected
+    gc.collect()
+    assert set(SharedDepthView._views) == before

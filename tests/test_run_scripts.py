@@ -47,3 +47,11 @@ def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
 def test_compare_runs_names_a_folder_without_logs(tmp_path):
     with pytest.raises(SystemExit, match="no tensorboard event files"):
         _script("compare_runs").read_scalars(tmp_path)
+
+
+def test_measure_worker_memory_prints_the_memory_of_its_envs(capsys):
+    import json
+
+    _script("measure_worker_memory").main(["--task", "pointgoal", "--envs", "2", "--scenes", "1", "--steps", "1"])
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert row["envs"] == 2 and row["scenes"] == 1 and row["resident_mb"] > row["start_mb"] > 0

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import weakref
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -14,7 +15,7 @@ from mjav.errors import TaskOptionError
 from mjav.options import OptionGroup, integer, option
 from mjav.robot.base import DEPTH_CAMERA, GROUP_SCENE_VISUAL
 from mjav.sensors.base import offscreen_renderer, scene_only_option
-from mjav.sensors.depth_scene import DepthScene, static_visual_geoms, world_triangles
+from mjav.sensors.depth_scene import SharedDepthView, static_visual_geoms, world_triangles
 from mjav.sensors.registry import EncoderDefaults, SensorEnergy, SensorInfo, register_sensor
 
 
@@ -54,12 +55,14 @@ class DepthSensor:
         # into x/y tiles and culls the ones outside the view frustum (measured: no gain, see
         # mjav.sensors.depth_scene). A model whose scene has non-static visual geoms is drawn as it is.
         geoms = static_visual_geoms(model, GROUP_SCENE_VISUAL) if merged else None
-        self._scene = (DepthScene(model, self._camera, world_triangles(model, geoms), GROUP_SCENE_VISUAL, tile_size)
-                       if geoms is not None else None)
-        # effects that do not change depth but cost fragment work in a software rasteriser
-        self._renderer = offscreen_renderer(model if self._scene is None else self._scene.model, height, width,
-                                            ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE"))
-        self._renderer.enable_depth_rendering()
+        if geoms is not None:  # one renderer per process and scene (SharedDepthView), not one per env
+            self._view = SharedDepthView.acquire(model, self._camera, world_triangles(model, geoms), GROUP_SCENE_VISUAL,
+                                                 tile_size, height, width, _depth_renderer)
+            self._scene, self._renderer = self._view.scene, self._view.renderer
+            self._release = weakref.finalize(self, self._view.release)  # also when dropped without close()
+        else:
+            self._view, self._scene, self._renderer = None, None, _depth_renderer(model, height, width)
+            self._release = None
         self._option = scene_only_option()  # never the robot itself or the colliders
         self.noise = noise
         self._seed = int(seed)
@@ -104,7 +107,18 @@ class DepthSensor:
             self._scene.update(self._renderer, self._option, data.cam_xpos[self._camera], data.cam_xmat[self._camera])
 
     def close(self) -> None:
-        self._renderer.close()
+        if self._release is not None:
+            self._release()  # once: a finalizer runs at most one time
+        elif self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+
+
+def _depth_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    # effects that do not change depth but cost fragment work in a software rasteriser
+    renderer = offscreen_renderer(model, height, width, ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE"))
+    renderer.enable_depth_rendering()
+    return renderer
 
 
 # ---------------------------------------------------------------------- registration

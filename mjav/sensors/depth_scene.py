@@ -8,6 +8,8 @@ at the robot camera's pose.
 """
 from __future__ import annotations
 
+import hashlib
+
 import mujoco
 import numpy as np
 
@@ -44,15 +46,17 @@ class DepthScene:
     """
 
     def __init__(self, model: mujoco.MjModel, camera: int, triangles: np.ndarray, group: int,
-                 tile_size: float = 0.0) -> None:
+                 tile_size: float = 0.0, frame: tuple[int, int] | None = None) -> None:
         spec = mujoco.MjSpec()
         spec.modelname = "mjav_depth_scene"
         spec.stat.extent = float(model.stat.extent)  # the clip planes are fractions of the extent
         spec.stat.center = model.stat.center.tolist()
         spec.visual.map.znear, spec.visual.map.zfar = float(model.vis.map.znear), float(model.vis.map.zfar)
         spec.visual.quality.shadowsize = 0
-        spec.visual.global_.offwidth = int(model.vis.global_.offwidth)  # the largest frame a renderer may ask
-        spec.visual.global_.offheight = int(model.vis.global_.offheight)
+        # the offscreen buffer: the one frame size its renderer draws (a 640x480 buffer cost 17 MB more per
+        # context on llvmpipe than a 128^2 one, for the same frames), else the largest the model allows
+        height, width = frame or (int(model.vis.global_.offheight), int(model.vis.global_.offwidth))
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = int(width), int(height)
         spec.worldbody.add_camera(name="depth", fovy=float(model.cam_fovy[camera]))
         self._boxes = []
         for i, tris in enumerate(_tiles(triangles, tile_size)):
@@ -111,3 +115,42 @@ def _tiles(triangles: np.ndarray, size: float) -> list[np.ndarray]:
     for i in np.flatnonzero(~enough):
         inverse[inverse == i] = good[np.argmin(((cells[good] - cells[i]) ** 2).sum(1))]
     return [triangles[inverse == i] for i in good]
+
+
+class SharedDepthView:
+    """A :class:`DepthScene` and the offscreen renderer drawing it, shared by every depth sensor of this
+    process that sees the same triangles through the same camera at the same frame size.
+
+    Each env of a worker keeps its own sensors per scene, so without sharing a worker of 8 envs on 12
+    scenes held 96 GL contexts (~40 MB each on llvmpipe: 3.9 GB). The frames are the same: a view keeps
+    no state between frames (each frame sets the camera pose, then renders), and the envs of one
+    process render one after another. Get one with :meth:`acquire`; :meth:`release` it when done (the
+    last release closes the renderer).
+    """
+
+    _views: dict[str, "SharedDepthView"] = {}
+
+    def __init__(self, key: str, scene: DepthScene, renderer: mujoco.Renderer) -> None:
+        self.key, self.scene, self.renderer, self.users = key, scene, renderer, 0
+
+    @classmethod
+    def acquire(cls, model: mujoco.MjModel, camera: int, triangles: np.ndarray, group: int, tile_size: float,
+                height: int, width: int, make_renderer) -> "SharedDepthView":
+        """The view of these triangles (made by ``make_renderer(scene_model, height, width)`` on first use)."""
+        digest = hashlib.sha256(np.ascontiguousarray(triangles, np.float64).tobytes())
+        digest.update(np.array([model.cam_fovy[camera], model.stat.extent, model.vis.map.znear, model.vis.map.zfar,
+                                *model.stat.center, group, tile_size, height, width], np.float64).tobytes())
+        key = digest.hexdigest()
+        view = cls._views.get(key)
+        if view is None:
+            scene = DepthScene(model, camera, triangles, group, tile_size, frame=(height, width))
+            view = cls._views[key] = cls(key, scene, make_renderer(scene.model, height, width))
+        view.users += 1
+        return view
+
+    def release(self) -> None:
+        """One user fewer; the last closes the renderer and forgets the view."""
+        self.users -= 1
+        if self.users <= 0 and self._views.get(self.key) is self:
+            del self._views[self.key]
+            self.renderer.close()
