@@ -2,6 +2,7 @@
 pyroomacoustics, occlusion, caching and determinism."""
 from __future__ import annotations
 
+import gc
 import itertools
 
 import numpy as np
@@ -140,14 +141,19 @@ def test_corrupt_cache_file_is_rebuilt_with_a_warning(tmp_path, monkeypatch):
     scene = shoebox((4.0, 3.0, 2.5))
     args = (scene, SRC[None], REC[:1] * [0.8, 1.0, 1.0], FAST)
     first = bake(*args, progress=False, num_workers=1)
-    assert first.path.exists() and first.path.is_relative_to(tmp_path)
-    again = bake(*args, progress=False, num_workers=1)  # from the cache
-    first.path.write_bytes(b"not an npz file")
+    path, expect = first.path, {k: np.copy(v) for k, v in first.arrays.items()}
+    assert path.exists() and path.is_relative_to(tmp_path)
+    assert bake(*args, progress=False, num_workers=1) is first, "held in this process: one copy, shared"
+    del first
+    gc.collect()
+    again = bake(*args, progress=False, num_workers=1)  # from the cache file
+    del again
+    gc.collect()
+    path.write_bytes(b"not an npz file")
     with pytest.warns(UserWarning, match="rebuilding"):
         rebuilt = bake(*args, progress=False, num_workers=1)
-    for k in first.arrays:
-        np.testing.assert_array_equal(rebuilt.arrays[k], first.arrays[k])
-        np.testing.assert_array_equal(again.arrays[k], first.arrays[k])
+    for k in expect:
+        np.testing.assert_array_equal(rebuilt.arrays[k], expect[k])
 
 
 def test_same_inputs_give_identical_bakes_for_any_worker_count():

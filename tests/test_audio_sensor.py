@@ -275,3 +275,4 @@ def test_nothing_arrives_before_the_direct_sound(two_room_pairs, head):
                 pre = float((h[:, :k].astype(np.float64) ** 2).sum(1).max()) * d * d
                 assert 10 * np.log10(pre + 1e-30) < -60.0, (s, r, heading, 10 * np.log10(pre))
     assert seen == {True, False}  # both kinds of pair were checked
+

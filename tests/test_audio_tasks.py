@@ -53,3 +53,30 @@ def test_audio_is_deterministic(small_goals_kwargs):
 
     for a, b in zip(run(), run()):
         assert np.array_equal(a, b)
+
+
+
+def test_envs_of_one_scene_share_one_audio_engine_and_each_hears_its_own_sound(small_goals_kwargs):
+    from types import SimpleNamespace
+
+    from mjav.sensors.audio import BinauralAudio
+
+    envs = [suite.load("apartment", "audiopointgoal_blind", {**small_goals_kwargs, "seed": k}) for k in (0, 1)]
+    for env in envs:
+        env.reset()
+    phone, alarm = (env.task.sensors(env.physics)["spectrogram"] for env in envs)
+    assert phone._shared is alarm._shared, "one engine (bake, renderer, caches) for the scene's two envs"
+    alarm.set_episode(SimpleNamespace(goal_index=alarm.source, sound="alarm"))
+    bake = phone.audio.bake
+
+    def heard_alone(sensor, env, sound):  # a private engine of the same bake, options and sound
+        x, y, yaw = env.physics.robot_pose()
+        return BinauralAudio(bake, sound, head="spherical", heading_bin_deg=2.0, seed=0).spectrogram(sensor.source,
+                                                                                                     (x, y), yaw)
+
+    expect = [heard_alone(phone, envs[0], "telephone"), heard_alone(alarm, envs[1], "alarm")]
+    for _ in range(2):  # interleaved, as a worker steps its envs: each switches the engine to its own sound
+        assert np.array_equal(phone.observe(envs[0].physics), expect[0])
+        assert np.array_equal(alarm.observe(envs[1].physics), expect[1])
+    assert phone.audio.sound_key == "telephone" and alarm.audio.sound_key == "alarm"
+    assert not np.allclose(heard_alone(phone, envs[0], "alarm"), expect[0]), "the two sounds differ there"

@@ -91,9 +91,16 @@ def tiny_bake(cache):
 
 
 def test_acoustic_bake_cache_damage_is_rebuilt(tiny_bake):
+    from mjav.acoustics import bake as bake_module
+
     first = tiny_bake()
     same = lambda b: all(np.array_equal(b.arrays[k], first.arrays[k]) for k in first.arrays)  # noqa: E731
-    assert _sweep(first.path, tiny_bake, same, seed=2) >= CUTS
+
+    def from_disk():  # a bake this process holds is shared without reading the file again: forget it
+        bake_module._LOADED.clear()
+        return tiny_bake()
+
+    assert _sweep(first.path, from_disk, same, seed=2) >= CUTS
 
 
 @pytest.mark.parametrize("file", ["scene.json", "mesh.ply", "face_materials.npy"])

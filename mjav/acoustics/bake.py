@@ -16,6 +16,7 @@ import dataclasses
 import json
 import logging
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,8 +152,16 @@ def bake(scene: Scene, sources, receivers, params: AcousticParams | None = None,
                  time.perf_counter() - t0)
         return arrays
 
-    arrays = cached_arrays(path, build) if use_cache else build()
-    return AcousticBake(arrays, path if use_cache else None)
+    if not use_cache:
+        return AcousticBake(build(), None)
+    loaded = _LOADED.get(str(path))
+    if loaded is None:  # the envs of a worker read a scene's bake once and share it (it is read-only)
+        loaded = _LOADED[str(path)] = AcousticBake(cached_arrays(path, build), path)
+    return loaded
+
+
+#: the bakes this process holds, by cache file (content-addressed), while something uses them
+_LOADED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
 def _run(scene, table, src, rec, params, progress, num_workers) -> list[dict]:

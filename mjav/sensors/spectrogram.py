@@ -8,8 +8,9 @@ The binaural engine (:mod:`mjav.sensors.audio`) is imported only when heard.
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import dm_env
 import numpy as np
@@ -18,6 +19,9 @@ from mjav.acoustics.points import scene_acoustics  # 37 ms after mjav.suite: the
 from mjav.options import OptionGroup, choice, integer, option, real
 from mjav.paths import ASSETS_DIR
 from mjav.sensors.registry import EncoderDefaults, SensorEnergy, SensorInfo, register_sensor
+
+if TYPE_CHECKING:
+    from mjav.sensors.audio import BinauralAudio
 
 #: spectrogram_table options: use a baked table if there is one, bake it when missing, never use one
 TABLE_MODES = ("auto", "bake", "off")
@@ -28,8 +32,6 @@ class SpectrogramSensor:
 
     def __init__(self, physics, sound: str = "telephone", output: str = "spectrogram", spacing: float = 0.5,
                  heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0, table: str = "auto") -> None:
-        from mjav.sensors.audio import BinauralAudio
-
         if output not in ("spectrogram", "waveform"):
             raise ValueError(f"audio_output must be 'spectrogram' or 'waveform', got {output!r}")
         if table not in TABLE_MODES:
@@ -37,38 +39,73 @@ class SpectrogramSensor:
         self.name = "spectrogram"
         self.output = output
         self.table_mode = table
-        self.audio = BinauralAudio(scene_acoustics(physics.bundle, spacing), sound, head=head,
-                                   heading_bin_deg=heading_bin_deg, seed=seed)
-        self._sound = sound
-        self._tables: dict[str, object] = {}  # sound key -> its table or None
-        self._attach_table()
+        self._shared = _scene_audio(scene_acoustics(physics.bundle, spacing), sound, head, heading_bin_deg, seed)
+        self._sound, self._sound_key = sound, None
         self.source = 0
+        self._play()  # the sound's table is attached (or baked, with table="bake") at construction
 
-    def _attach_table(self) -> None:
+    @property
+    def audio(self) -> BinauralAudio:
+        """The scene's binaural engine, playing this sensor's sound. The sensors of one process share one
+        engine per scene (its bake, renderer and caches; the observations are pure functions of sound,
+        source, receiver and heading bin), and switch its sound when theirs differs."""
+        return self._play()
+
+    def _play(self) -> BinauralAudio:
+        audio = self._shared.audio
+        if audio.sound_key != self._sound_key:
+            audio.set_sound(self._sound)
+            self._sound_key = audio.sound_key
+            self._attach_table(audio)
+        return audio
+
+    def _attach_table(self, audio) -> None:
         if self.output != "spectrogram" or self.table_mode == "off":
             return
-        key = self.audio.sound_key
-        if key not in self._tables:
+        tables = self._shared.tables
+        if audio.sound_key not in tables:
             from mjav.sensors.spectrogram_table import spectrogram_table
 
-            self._tables[key] = spectrogram_table(self.audio, build=self.table_mode == "bake", progress=False)
-        self.audio.table = self._tables[key]
+            tables[audio.sound_key] = spectrogram_table(audio, build=self.table_mode == "bake", progress=False)
+        audio.table = tables[audio.sound_key]
 
     def set_episode(self, episode) -> None:
         self.source = int(episode.goal_index)
         if episode.sound != self._sound:
-            self.audio.set_sound(episode.sound)
-            self._sound = episode.sound
-            self._attach_table()
+            self._sound, self._sound_key = episode.sound, None
 
     def observation_spec(self) -> dm_env.specs.Array:
         return _spec(self.output)
 
     def observe(self, physics) -> np.ndarray:
         x, y, yaw = physics.robot_pose()
+        audio = self._play()
         if self.output == "spectrogram":
-            return self.audio.spectrogram(self.source, (x, y), yaw)
-        return self.audio.waveform(self.source, (x, y), yaw)
+            return audio.spectrogram(self.source, (x, y), yaw)
+        return audio.waveform(self.source, (x, y), yaw)
+
+
+class _SceneAudio:
+    """One scene's binaural engine and its spectrogram tables by sound key, shared by a process's sensors."""
+
+    def __init__(self, audio) -> None:
+        self.audio, self.tables = audio, {}
+
+
+#: the engines of this process by (bake, head, heading bin, seed), while a sensor uses them; an entry holds
+#: its bake, so the bake's id is not reused while the entry lives
+_SHARED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+
+
+def _scene_audio(bake, sound, head: str, heading_bin_deg: float, seed: int) -> _SceneAudio:
+    from mjav.sensors.audio import BinauralAudio
+
+    key = (id(bake), head, float(heading_bin_deg), int(seed))
+    entry = _SHARED.get(key)
+    if entry is None or entry.audio.bake is not bake:
+        entry = _SHARED[key] = _SceneAudio(BinauralAudio(bake, sound, head=head, heading_bin_deg=heading_bin_deg,
+                                                         seed=seed))
+    return entry
 
 
 def _spec(output: str) -> dm_env.specs.Array:
