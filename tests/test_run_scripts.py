@@ -54,4 +54,5 @@ def test_measure_worker_memory_prints_the_memory_of_its_envs(capsys):
 
     _script("measure_worker_memory").main(["--task", "pointgoal", "--envs", "2", "--scenes", "1", "--steps", "1"])
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert row["envs"] == 2 and row["scenes"] == 1 and row["resident_mb"] > row["start_mb"] > 0
+    # >=: in a test process that already holds these scenes the envs may fit in memory it has
+    assert row["envs"] == 2 and row["scenes"] == 1 and row["resident_mb"] >= row["start_mb"] > 0
