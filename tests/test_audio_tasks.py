@@ -57,16 +57,14 @@ def test_audio_is_deterministic(small_goals_kwargs):
 
 
 def test_envs_of_one_scene_share_one_audio_engine_and_each_hears_its_own_sound(small_goals_kwargs):
-    from types import SimpleNamespace
-
     from mjav.sensors.audio import BinauralAudio
 
-    envs = [suite.load("apartment", "audiopointgoal_blind", {**small_goals_kwargs, "seed": k}) for k in (0, 1)]
+    envs = [suite.load("apartment", "audiopointgoal_blind", {**small_goals_kwargs, "seed": k, "sound": sound})
+            for k, sound in ((0, "telephone"), (1, "alarm"))]
     for env in envs:
         env.reset()
     phone, alarm = (env.task.sensors(env.physics)["spectrogram"] for env in envs)
     assert phone._shared is alarm._shared, "one engine (bake, renderer, caches) for the scene's two envs"
-    alarm.set_episode(SimpleNamespace(goal_index=alarm.source, sound="alarm"))
     bake = phone.audio.bake
 
     def heard_alone(sensor, env, sound):  # a private engine of the same bake, options and sound
@@ -80,3 +78,21 @@ def test_envs_of_one_scene_share_one_audio_engine_and_each_hears_its_own_sound(s
         assert np.array_equal(alarm.observe(envs[1].physics), expect[1])
     assert phone.audio.sound_key == "telephone" and alarm.audio.sound_key == "alarm"
     assert not np.allclose(heard_alone(phone, envs[0], "alarm"), expect[0]), "the two sounds differ there"
+
+
+def test_the_sound_option_is_what_every_episode_plays(small_goals_kwargs):
+    from mjav.sensors.audio import BinauralAudio
+
+    def first_two(sound):
+        env = suite.load("apartment", "audiopointgoal_blind", {**small_goals_kwargs, "sound": sound})
+        sensor = env.task.sensors(env.physics)["spectrogram"]
+        heard = []
+        for _ in range(2):  # two episodes: the option holds after every reset
+            obs = env.reset().observation["spectrogram"]
+            x, y, yaw = env.physics.robot_pose()
+            alone = BinauralAudio(sensor.audio.bake, sound, seed=0).spectrogram(env.episode.goal_index, (x, y), yaw)
+            assert np.array_equal(obs, alone), (sound, env.episode.episode_id)
+            heard.append(obs)
+        return heard
+
+    assert not np.allclose(first_two("alarm")[1], first_two("telephone")[1])

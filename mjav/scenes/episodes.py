@@ -46,7 +46,7 @@ class Episode:
     goal_index: int  # index into the scene's goal candidates (= acoustic source index)
     geodesic_distance: float
     euclidean_distance: float
-    sound: str = "telephone"
+    sound: str = "telephone"  # the sampler's sound, recorded; what plays is the audio sensor's `sound` option
 
     @classmethod
     def from_dict(cls, d: dict) -> "Episode":

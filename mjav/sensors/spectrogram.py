@@ -28,7 +28,8 @@ TABLE_MODES = ("auto", "bake", "off")
 
 
 class SpectrogramSensor:
-    """Binaural spectrogram (65, 26, 2) — or the raw waveform (2, 16000) — at the robot's pose."""
+    """Binaural spectrogram (65, 26, 2) — or the raw waveform (2, 16000) — at the robot's pose, of ``sound``
+    played at the episode's goal."""
 
     def __init__(self, physics, sound: str = "telephone", output: str = "spectrogram", spacing: float = 0.5,
                  heading_bin_deg: float = 2.0, head: str = "spherical", seed: int = 0, table: str = "auto") -> None:
@@ -70,9 +71,10 @@ class SpectrogramSensor:
         audio.table = tables[audio.sound_key]
 
     def set_episode(self, episode) -> None:
+        # the goal is the episode's; the sound is the sensor's own option in every episode (an episode's
+        # ``sound`` field records its sampler's, "telephone" in every shipped set: following it made
+        # ``sound="alarm"`` play the telephone from the first reset on)
         self.source = int(episode.goal_index)
-        if episode.sound != self._sound:
-            self._sound, self._sound_key = episode.sound, None
 
     def observation_spec(self) -> dm_env.specs.Array:
         return _spec(self.output)
