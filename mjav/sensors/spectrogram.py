@@ -40,7 +40,8 @@ class SpectrogramSensor:
         self.name = "spectrogram"
         self.output = output
         self.table_mode = table
-        self._shared = _scene_audio(scene_acoustics(physics.bundle, spacing), sound, head, heading_bin_deg, seed)
+        self._shared = _scene_audio(scene_acoustics(physics.bundle, spacing), sound, head, heading_bin_deg, seed,
+                                    table)
         self._sound, self._sound_key = sound, None
         self.source = 0
         self._play()  # the sound's table is attached (or baked, with table="bake") at construction
@@ -94,15 +95,16 @@ class _SceneAudio:
         self.audio, self.tables = audio, {}
 
 
-#: the engines of this process by (bake, head, heading bin, seed), while a sensor uses them; an entry holds
-#: its bake, so the bake's id is not reused while the entry lives
+#: the engines of this process by (bake, head, heading bin, seed, table mode), while a sensor uses them
+#: (a sensor with tables off never reads one another attached); an entry holds its bake, so the bake's
+#: id is not reused while the entry lives
 _SHARED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
-def _scene_audio(bake, sound, head: str, heading_bin_deg: float, seed: int) -> _SceneAudio:
+def _scene_audio(bake, sound, head: str, heading_bin_deg: float, seed: int, table: str) -> _SceneAudio:
     from mjav.sensors.audio import BinauralAudio
 
-    key = (id(bake), head, float(heading_bin_deg), int(seed))
+    key = (id(bake), head, float(heading_bin_deg), int(seed), table)
     entry = _SHARED.get(key)
     if entry is None or entry.audio.bake is not bake:
         entry = _SHARED[key] = _SceneAudio(BinauralAudio(bake, sound, head=head, heading_bin_deg=heading_bin_deg,
