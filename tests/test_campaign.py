@@ -285,3 +285,25 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
         assert found is not None, f"README.md 'Where it stands' does not quote {agent}'s curve: add '{want}'"
         quoted = " ".join(found.group(1).split())
         assert quoted == want, f"README.md 'Where it stands' quotes {quoted!r} for {agent}; {path} says '{want}'"
+
+
+def test_the_tables_and_bounds_follow_each_agent_as_it_lands(tmp_path, monkeypatch):
+    """The results README names each agent as soon as it is evaluated, and the bounds run once, after the
+    first: a milestone of seven agents takes days."""
+    seen, bounds = [], []
+    episodes = [{"success": 1.0, "spl": 0.5}, {"success": 0.0, "spl": 0.0}]
+
+    def fake_advance(self, agent, target):
+        readme = self.results_dir / "README.md"
+        seen.append((agent, readme.read_text() if readme.exists() else ""))
+        (self.out_dir(agent)).mkdir(parents=True, exist_ok=True)
+        (self.out_dir(agent) / "eval_test.json").write_text(json.dumps({"frames": target, "mean": {"success": 0.5},
+                                                                         "episodes": episodes}))
+
+    monkeypatch.setattr(campaign_mod.Campaign, "advance", fake_advance)
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: bounds.append(len(seen)))
+    campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("pointgoal", "audiopointgoal_blind"),
+                          milestones=(64,)).run()
+    assert seen[0][1] == "" and "| PointGoal | Depth | 64 | 0.500 [" in seen[1][1], "README written after pointgoal"
+    assert "AudioPointGoal-Blind | Audio | 64 | 0.500 [" in (tmp_path / "results" / "README.md").read_text()
+    assert bounds[0] == 1, "the bounds right after the first agent, before the second starts"

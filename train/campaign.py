@@ -9,9 +9,9 @@ resumes the agent's run (or starts it), trains it to the milestone's frames in s
 ``--curve-every`` frames with a short evaluation on val episodes after each (the learning curve),
 evaluates it on the test episodes, and writes the agent's results folder
 (``docs/results/reference/<agent>/``): ``eval_test.json`` (with ``frames``), ``config.yaml``,
-``curve.csv`` and ``policy.pt`` (the actor, fp16) with ``critic.pt`` (fp16, for resuming). After a
-milestone it evaluates the baselines (the geodesic oracle and the random policy) on the same test
-episodes and writes ``README.md`` with both tables.
+``curve.csv`` and ``policy.pt`` (the actor, fp16) with ``critic.pt`` (fp16, for resuming). After each
+agent it writes ``README.md`` with both tables as far as they stand, and after the first one it
+evaluates the baselines (the geodesic oracle and the random policy) on the same test episodes, once.
 
 Every step reads its state from files, so the campaign is idempotent: killed at any moment and
 started again, it continues from the newest checkpoint that loads (a SIGTERM, Ctrl-C or a dead env
@@ -126,8 +126,10 @@ class Campaign:
         for milestone in self.milestones:
             for agent in self.agents:
                 self.advance(agent, milestone)
-            self.baselines()
-            self.write_tables()
+                # as each agent lands, not after all seven (a milestone takes days): the bounds once, after
+                # the first agent's evaluation, and the tables and SPL figure with every agent evaluated so far
+                self.baselines()
+                self.write_tables()
         self.log(f"campaign: all {len(self.agents)} agents at {self.frames:,} frames")
 
     def advance(self, agent: str, target: int) -> None:
