@@ -8,11 +8,10 @@ at the robot camera's pose.
 """
 from __future__ import annotations
 
-import hashlib
-
 import mujoco
 import numpy as np
 
+from mjav.cache import content_hash
 from mjav.sensors.frustum import boxes_outside_frustum
 
 _HIDDEN_GROUP = 5  # the geom group culled tiles are moved to for one mjv_updateScene call
@@ -137,10 +136,10 @@ class SharedDepthView:
     def acquire(cls, model: mujoco.MjModel, camera: int, triangles: np.ndarray, group: int, tile_size: float,
                 height: int, width: int, make_renderer) -> "SharedDepthView":
         """The view of these triangles (made by ``make_renderer(scene_model, height, width)`` on first use)."""
-        digest = hashlib.sha256(np.ascontiguousarray(triangles, np.float64).tobytes())
-        digest.update(np.array([model.cam_fovy[camera], model.stat.extent, model.vis.map.znear, model.vis.map.zfar,
-                                *model.stat.center, group, tile_size, height, width], np.float64).tobytes())
-        key = digest.hexdigest()
+        key = content_hash(np.asarray(triangles, np.float64),
+                           np.array([model.cam_fovy[camera], model.stat.extent, model.vis.map.znear,
+                                     model.vis.map.zfar, *model.stat.center, group, tile_size, height, width],
+                                    np.float64))
         view = cls._views.get(key)
         if view is None:
             scene = DepthScene(model, camera, triangles, group, tile_size, frame=(height, width))
