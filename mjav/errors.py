@@ -28,3 +28,7 @@ class EpisodeError(MjavError, RuntimeError):
 
 class TaskOptionError(MjavError, ValueError, TypeError):
     """A task option of the wrong type, out of range, or unknown (raised before any scene work)."""
+
+
+class ConfigError(MjavError, ValueError):
+    """A training configuration that cannot work, with the key at fault named."""

@@ -64,8 +64,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(probs)} observations; mean probability per action: {means}")
     q = ", ".join(f"{v:.3f}" for v in np.quantile(probs[:, 0], [0.1, 0.5, 0.9]))
     print(f"stop probability (action 0): mean {probs[:, 0].mean():.3f}, quantiles 10/50/90% {q}")
-    # 0.2 m: the protocol's success distance (a stop inside it succeeds); 0.5 m: one forward step
-    for lo, hi in ((0.0, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 3.0), (3.0, np.inf)):
+    # 0.2 m: the protocol's success distance (a stop inside it succeeds); 0.5 m: one forward step;
+    # 0.2-0.3 m: the near misses (a stop there fails, and no single forward step lands inside 0.2 m)
+    for lo, hi in ((0.0, 0.1), (0.1, 0.2), (0.2, 0.25), (0.25, 0.3), (0.3, 0.5), (0.5, 1.0), (1.0, 3.0),
+                   (3.0, np.inf)):
         near = (dist >= lo) & (dist < hi)
         if near.any():
             print(f"  goal {lo:g}-{hi:g} m away: stop probability {probs[near, 0].mean():.3f} ({near.sum()} observations)")

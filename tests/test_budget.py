@@ -7,7 +7,8 @@ import pytest
 import yaml
 
 from mjav.rl import config as config_module
-from mjav.rl.config import ConfigError, build_config, parse_frames
+from mjav.rl.budget import parse_frames
+from mjav.rl.config import ConfigError, build_config
 from mjav.rl.cli import train_main
 from mjav.rl.checkpoints import load_checkpoint
 

@@ -36,7 +36,8 @@ import torch
 from mjav.cache import atomic_file, atomic_write_bytes
 from mjav.envs.vec import EnvWorkerError
 from mjav.paths import cache_dir
-from mjav.rl.config import ConfigError, build_config, frames_per_iteration, load_config, parse_frames, resolve_budget
+from mjav.rl.budget import frames_per_iteration, parse_frames, resolve_budget
+from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.reference_tables import read_curve, read_report

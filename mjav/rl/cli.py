@@ -13,8 +13,8 @@ from pathlib import Path
 from mjav.envs.vec import EnvWorkerError
 from mjav.results import RATES_NOTE
 from mjav.rl.checkpoints import CheckpointError, checkpoint_files, latest_checkpoint
-from mjav.rl.config import (ConfigError, apply_overrides, build_config, describe_budget, load_config, parse_frames,
-                            resolve_budget, resolved_num_envs, sets_iterations, validate)
+from mjav.rl.budget import describe_budget, parse_frames, resolve_budget, resolved_num_envs
+from mjav.rl.config import ConfigError, apply_overrides, build_config, load_config, sets_iterations, validate
 from mjav.rl.evaluation import TABLE_HEADER, evaluate, table_row
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from mjav.rl.presets import AGENTS, BUDGETS

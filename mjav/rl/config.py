@@ -2,7 +2,7 @@
 
 The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 
-* ``env``: the suite task and the vectorized env (``num_envs`` None = ENVS_PER_CORE per CPU core, in one
+* ``env``: the suite task and the vectorized env (``num_envs`` None = ``mjav.rl.budget.ENVS_PER_CORE`` per CPU core, in one
   worker process per core);
 * ``runner``: rsl-rl's ``OnPolicyRunner`` train config, with classes resolved by name
   (``"mjav.rl.ppo:SegmentPPO"``, ``"mjav.rl.models:MultimodalRecurrentPolicy"``,
@@ -14,7 +14,6 @@ The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 from __future__ import annotations
 
 import copy
-import math
 import os
 import re
 import sys
@@ -24,13 +23,10 @@ from typing import Any
 import yaml
 
 from mjav.cache import atomic_write_bytes
-from mjav.errors import MjavError
+from mjav.errors import ConfigError
+from mjav.rl.budget import parse_frames, resolve_budget, resolved_num_envs
 from mjav.rl.presets import AGENTS, BUDGETS
 from mjav.rl.trust import CALLABLE_KEYS, check_class_names
-
-
-class ConfigError(MjavError, ValueError):
-    """A training configuration that cannot work, with the key at fault named."""
 
 
 #: The reference paper's hyperparameters (SoundSpaces' PPO: clip 0.1, 4 epochs, 1 mini-batch, 150-step rollouts, GRU 512).
@@ -194,75 +190,9 @@ def build_config(agent: str, budget: str = "full", overrides: list[str] | None =
     return cfg
 
 
-_FRAME_UNITS = {"": 1, "k": 10**3, "m": 10**6, "g": 10**9}
-_FRAMES = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)(?:[eE]([+]?\d+))?\s*([kKmMgG]?)\s*$")
-
-
-def parse_frames(value: Any) -> int:
-    """A frame count: ``4000000``, ``4_000_000``, ``4M``, ``2.5M``, ``500k``, ``1e6``; ConfigError otherwise."""
-    if isinstance(value, int) and not isinstance(value, bool):
-        frames = value
-    else:
-        match = _FRAMES.match(str(value).replace("_", "")) if isinstance(value, (str, float)) else None
-        if match is None:
-            raise ConfigError(f"frames={value!r} is not a frame count; write e.g. 4000000, 4M, 2.5M or 500k")
-        number = float(match.group(1)) * 10 ** int(match.group(2) or 0) * _FRAME_UNITS[match.group(3).lower()]
-        frames = round(number)
-        if abs(number - frames) > 1e-6 * max(number, 1):
-            raise ConfigError(f"frames={value!r} is not a whole number of frames")
-    if frames < 1:
-        raise ConfigError(f"frames must be at least 1, got {value!r}")
-    return int(frames)
-
-
 def sets_iterations(overrides: list[str]) -> bool:
     """Whether ``--set``-style overrides give runner.max_iterations explicitly (it then wins over frames)."""
     return any(parse_override(o)[0] == ["runner", "max_iterations"] for o in overrides)
-
-
-def frames_per_iteration(cfg: dict) -> int:
-    """Frames one PPO iteration collects: envs x rollout steps x ranks (torchrun's WORLD_SIZE)."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    return resolved_num_envs(cfg) * int(cfg["runner"]["num_steps_per_env"]) * world
-
-
-def resolve_budget(cfg: dict, explicit_iterations: bool = False) -> dict:
-    """Derive runner.max_iterations from ``frames`` (or, when iterations are explicit, frames from them).
-
-    ``env.num_envs`` is pinned to its resolved value so that the saved config, and a resumed run on
-    another machine, keep the batch the iteration count was derived with.
-    """
-    cfg = copy.deepcopy(cfg)
-    cfg["env"]["num_envs"] = resolved_num_envs(cfg)
-    per_iteration = frames_per_iteration(cfg)
-    if explicit_iterations or cfg.get("frames") is None:
-        iterations = cfg["runner"]["max_iterations"]
-        if not isinstance(iterations, int) or iterations < 1:
-            raise ConfigError(f"runner.max_iterations must be a positive integer, got {iterations!r}")
-        cfg["frames"] = iterations * per_iteration
-    else:
-        cfg["frames"] = parse_frames(cfg["frames"])
-        cfg["runner"]["max_iterations"] = math.ceil(cfg["frames"] / per_iteration)
-    return cfg
-
-
-def describe_budget(cfg: dict) -> str:
-    """One line: the frame budget and the iterations it takes."""
-    runner, per_iteration = cfg["runner"], frames_per_iteration(cfg)
-    return (f"budget {cfg['frames']:,} frames = {runner['max_iterations']} iterations x {per_iteration:,} frames "
-            f"({cfg['env']['num_envs']} envs x {runner['num_steps_per_env']} steps"
-            f"{' x ' + os.environ['WORLD_SIZE'] + ' ranks' if int(os.environ.get('WORLD_SIZE', '1')) > 1 else ''})")
-
-
-#: Default envs per CPU core. The policy then acts on batches of 16 on 2 cores: 0.48 ms/frame against
-#: 2.66 with one env per core, and the update's recurrent loop runs over 8x fewer, wider steps
-#: (train.bench, 2-core machine: 72 frames/s with 2 envs, 164-178 with 16).
-ENVS_PER_CORE = 8
-
-
-def resolved_num_envs(cfg: dict) -> int:
-    """``env.num_envs``, or ENVS_PER_CORE envs per CPU core when it is None."""
-    return int(cfg["env"]["num_envs"] or ENVS_PER_CORE * (os.cpu_count() or 1))
 
 
 def validate(cfg: dict, allow_any_class: bool = False) -> None:

@@ -17,7 +17,8 @@ import torch
 
 from mjav.envs.vec import MjavVecEnv
 from mjav.rl.checkpoints import newest_readable, remove_stale_temporaries, set_aside
-from mjav.rl.config import env_factory, resolved_num_envs, save_config, train_cfg
+from mjav.rl.budget import resolved_num_envs
+from mjav.rl.config import env_factory, save_config, train_cfg
 from mjav.rl.constrained import LagrangianEnergy
 from mjav.rl.flops import with_model_flops
 from mjav.rl.runner import MjavRunner
