@@ -272,6 +272,25 @@ def test_polar_pointgoal_encoding_feeds_distance_and_bearing() -> None:
         MultimodalTrunk(obs, KEYS, pointgoal_encoding="log")
 
 
+def test_polar_log_encoding_adds_log_distance_that_resolves_the_success_radius() -> None:
+    from mjav.rl.encoders import polar
+
+    goals = torch.tensor([[0.2, 0.0], [0.0, 0.25], [0.0, 0.0], [6.0, -8.0]])
+    feats = polar(goals, log_distance=True)
+    assert feats.shape == (4, 4)
+    assert torch.allclose(feats[:, [0, 2, 3]], polar(goals))  # distance, cos, sin as "polar"
+    assert torch.allclose(feats[:, 1], torch.log(torch.tensor([0.21, 0.26, 0.01, 10.01])))
+    # near the goal the log feature separates 0.2 from 0.25 m four times more than metres do
+    assert float(feats[1, 1] - feats[0, 1]) > 4 * float(feats[1, 0] - feats[0, 0])
+    obs = make_obs(4)
+    obs["pointgoal"] = goals
+    plain = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8, pointgoal_encoding="polar")
+    trunk = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8, pointgoal_encoding="polar_log")
+    assert trunk.feature_dim == plain.feature_dim + 1
+    with torch.no_grad():
+        assert torch.allclose(trunk.encode(obs.to_dict())[:, -5:-1], feats)  # then depth_on
+
+
 def _conv_out(size: int, kernel: int, stride: int) -> int:
     return (size - kernel) // stride + 1
 

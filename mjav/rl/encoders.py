@@ -89,11 +89,21 @@ def _rename_no_depth(state_dict, prefix, *args) -> None:
         state_dict[prefix + "off_embedding.depth"] = state_dict.pop(old)
 
 
-def polar(goal: torch.Tensor) -> torch.Tensor:
+#: The GPS encodings of ``MultimodalTrunk``: name -> features per (forward, left) reading.
+POINTGOAL_ENCODINGS = {"identity": 2, "polar": 3, "polar_log": 4}
+
+#: ``polar_log``'s floor inside the logarithm, metres: ln(d + 1 cm) stays finite at the goal.
+LOG_DISTANCE_FLOOR = 0.01
+
+
+def polar(goal: torch.Tensor, log_distance: bool = False) -> torch.Tensor:
     """(..., 2) goal vectors (forward, left) -> (..., 3) (distance, cos bearing, sin bearing); a goal
-    at the robot's centre reads bearing 0."""
+    at the robot's centre reads bearing 0. ``log_distance``: (..., 4), with ln(distance + 1 cm) after
+    the distance."""
     distance = goal.norm(dim=-1, keepdim=True)
     unit = torch.where(distance > 1e-6, goal / distance.clamp_min(1e-6), goal.new_tensor([1.0, 0.0]))
+    if log_distance:
+        return torch.cat([distance, torch.log(distance + LOG_DISTANCE_FLOOR), unit], dim=-1)
     return torch.cat([distance, unit], dim=-1)
 
 
@@ -132,6 +142,10 @@ class MultimodalTrunk(nn.Module):
         ``pointgoal_encoding="polar"`` feeds the GPS+compass reading (forward, left) as (distance,
         cos bearing, sin bearing), as Habitat's PointNav baselines do: turning is then the sign of one
         input and stopping a threshold on another, where the raw vector needs a ratio and a norm.
+        ``"polar_log"`` adds ln(distance + 1 cm): near the goal, where the stop decision is made, it
+        spreads distances out (0.2 and 0.25 m differ by 0.21 there, by 0.05 in metres), while far
+        away it grows slowly. A policy on ``"polar"`` stopped confidently just outside the 0.2 m
+        success radius (docs/campaign.md, "The stop just outside the goal").
 
         ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
         float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
@@ -142,9 +156,11 @@ class MultimodalTrunk(nn.Module):
         if encoder_precision not in PRECISIONS:
             raise ValueError(f"encoder_precision must be one of {', '.join(map(repr, PRECISIONS))}, "
                              f"got {encoder_precision!r}")
-        if pointgoal_encoding not in ("identity", "polar"):
-            raise ValueError(f"pointgoal_encoding must be 'identity' or 'polar', got {pointgoal_encoding!r}")
-        self.polar_key = pointgoal_key if pointgoal_encoding == "polar" else None
+        if pointgoal_encoding not in POINTGOAL_ENCODINGS:
+            raise ValueError(f"pointgoal_encoding must be one of {', '.join(map(repr, POINTGOAL_ENCODINGS))}, "
+                             f"got {pointgoal_encoding!r}")
+        self.polar_key = pointgoal_key if pointgoal_encoding != "identity" else None
+        self.log_distance = pointgoal_encoding == "polar_log"
         self.bf16 = False  # set below, once the encoders exist (``auto`` times them)
         self.groups = list(groups)
         self.image_keys: list[str] = []
@@ -167,9 +183,10 @@ class MultimodalTrunk(nn.Module):
                 feature_dim += encoder_dim
             elif len(shape) == 1:
                 if key == self.polar_key and shape != (2,):
-                    raise ValueError(f"pointgoal_encoding='polar' needs a (2,) '{key}' observation, got {shape}")
+                    raise ValueError(f"pointgoal_encoding={pointgoal_encoding!r} needs a (2,) '{key}' observation, "
+                                     f"got {shape}")
                 self.vector_keys.append(key)
-                feature_dim += 3 if key == self.polar_key else shape[0]
+                feature_dim += POINTGOAL_ENCODINGS[pointgoal_encoding] if key == self.polar_key else shape[0]
             else:
                 raise ValueError(f"observation group '{key}' of shape {shape}: only images (C, H, W) and 1-D "
                                  "vectors are supported")
@@ -216,7 +233,8 @@ class MultimodalTrunk(nn.Module):
                 parts.append(emb)
                 continue
             parts.append(self._encoder(key, x))
-        parts.extend(polar(obs[key]) if key == self.polar_key else obs[key] for key in self.vector_keys)
+        parts.extend(polar(obs[key], self.log_distance) if key == self.polar_key else obs[key]
+                     for key in self.vector_keys)
         return torch.cat(parts, dim=-1)
 
     def _run_segments(self, x: torch.Tensor, starts: torch.Tensor, start_state) -> torch.Tensor:
