@@ -38,3 +38,16 @@ def test_auto_times_once_per_layout_and_explicit_choices_are_kept(monkeypatch):
                                encoder_precision=explicit).encoder_precision == explicit
     with pytest.raises(ValueError, match="encoder_precision must be one of 'fp32', 'bf16', 'auto', got 'fp16'"):
         MultimodalTrunk(_obs(), ["depth"], encoder_dim=32, rnn_hidden_dim=16, encoder_precision="fp16")
+
+
+def test_timing_leaves_the_global_rng_alone(monkeypatch):
+    """A fresh process times the layout and a warm one does not: the weights and the actions sampled after
+    must not depend on which (mjav-eval reproduces the campaign's curve points only then)."""
+    monkeypatch.setattr(precision, "_CHOICES", {})
+    encoders = {"depth": torch.nn.Sequential(torch.nn.Conv2d(1, 4, 5, 4), torch.nn.Flatten())}
+    torch.manual_seed(7)
+    state = torch.random.get_rng_state()
+    precision.resolve_encoder_precision("auto", encoders, {"depth": (1, 40, 40)}, batch=4, reps=1)
+    assert precision.measured_choices(), "the layout was not timed"
+    assert torch.equal(torch.random.get_rng_state(), state)
+

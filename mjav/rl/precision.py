@@ -26,8 +26,15 @@ _CHOICES: dict[tuple, tuple[str, dict[str, float]]] = {}
 def _step_seconds(encoders: dict[str, nn.Module], shapes: dict[str, tuple[int, ...]], bf16: bool, batch: int,
                   reps: int) -> float:
     """Median CPU time of this thread for one forward + backward of every encoder on a random ``batch``,
-    after three untimed passes (oneDNN builds its bf16 kernels on first use: the first pass took 10x longer)."""
-    xs = {k: torch.rand(batch, *s).contiguous(memory_format=torch.channels_last) for k, s in shapes.items()}
+    after three untimed passes (oneDNN builds its bf16 kernels on first use: the first pass took 10x longer).
+
+    The inputs come from a private generator: the global RNG is left as it was, so a model's weights
+    and an evaluation's sampled actions do not depend on whether this process timed the layout before
+    (a fresh ``mjav-eval`` process times it, the campaign's process had timed it while training).
+    """
+    generator = torch.Generator().manual_seed(0)
+    xs = {k: torch.rand(batch, *s, generator=generator).contiguous(memory_format=torch.channels_last)
+          for k, s in shapes.items()}
     times = []
     for rep in range(reps + 3):
         t0 = time.thread_time()
