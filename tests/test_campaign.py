@@ -22,10 +22,16 @@ def _campaign(tmp_path, frames, lines, runs="runs"):
 
 def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
     monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)  # scripted bounds: tested apart
+    import mjav.rl.evaluation as evaluation
+    evaluated, real_evaluate = [], evaluation.evaluate
+    monkeypatch.setattr(evaluation, "evaluate", lambda cfg, ckpt, n, split, *a, **kw: evaluated.append((split, ckpt))
+                        or real_evaluate(cfg, ckpt, n, split, *a, **kw))
     lines: list[str] = []
     c = _campaign(tmp_path, 64, lines)
     c.run()
     out = tmp_path / "results" / "pointgoal"
+    # the test evaluation runs the shipped fp16 weights (the curve points, the run's checkpoints)
+    assert [ckpt for split, ckpt in evaluated if split == "test"] == [str(out / "policy.pt")] * 2, evaluated
     report = json.loads((out / "eval_test.json").read_text())
     assert report["frames"] == 64 and report["num_episodes"] == 3 and report["split"] == "test"
     with open(out / "curve.csv") as f:
@@ -35,6 +41,10 @@ def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
     assert policy["frames"] == 64 and all(v.dtype == torch.float16 for v in policy["actor_state_dict"].values()
                                           if v.is_floating_point())
     assert (out / "config.yaml").exists() and "| PointGoal | Depth | 64 | " in (tmp_path / "results" / "README.md").read_text()
+    # the shipped numbers are the shipped weights': mjav-eval on the results folder replays them exactly
+    from mjav.rl.cli import eval_main
+    assert eval_main([str(out), "--episodes", "3", "--num-envs", "16", "--out", str(tmp_path / "again.json")]) == 0
+    assert json.loads((tmp_path / "again.json").read_text())["episodes"] == report["episodes"]
 
     # started again: nothing is trained or evaluated twice
     lines.clear()

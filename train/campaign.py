@@ -200,10 +200,12 @@ class Campaign:
             raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} after training")
         return found
 
-    def _evaluate(self, agent: str, split: str, episodes: int) -> dict:
+    def _evaluate(self, agent: str, split: str, episodes: int, ckpt: Path | None = None) -> dict:
+        """``ckpt`` (default: the run's newest checkpoint) on ``episodes`` fixed episodes of ``split``, 16 envs,
+        seed 0: what ``mjav-eval CKPT --split SPLIT --episodes N`` runs with the config beside it."""
         from mjav.rl.evaluation import evaluate
 
-        ckpt = self._checkpoint(agent)
+        ckpt = ckpt or self._checkpoint(agent)
         cfg = load_config(ckpt.parent / "config.yaml")
         return evaluate(cfg, str(ckpt), episodes, split, num_envs=16, seed=0)
 
@@ -227,18 +229,20 @@ class Campaign:
         self.log(f"campaign: {agent} at {frames:,} frames: val success {m['success']:.3f}, SPL {m['spl']:.3f}")
 
     def finish(self, agent: str, cfg: dict, frames: int) -> None:
-        """Evaluate on the test episodes and write the agent's results folder (weights included)."""
+        """Write the agent's results folder: its weights (fp16) and config, then the test evaluation of
+        those shipped weights, so that ``mjav-eval docs/results/reference/<agent> --out F`` reproduces
+        ``eval_test.json`` episode for episode (the fp32 checkpoint's sampled actions differ)."""
         out = self.out_dir(agent)
         out.mkdir(parents=True, exist_ok=True)
-        report = self._evaluate(agent, "test", self.test_episodes)
+        ckpt = self._checkpoint(agent)
+        export_weights(ckpt, out, frames)
+        atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+        report = self._evaluate(agent, "test", self.test_episodes, out / "policy.pt")
         report["frames"] = frames
         report["agent"] = agent
         if (cfg.get("constraint") or {}).get("budget_joules") is not None:  # where the budget came from
             report["budget_joules"] = {"joules": cfg["constraint"]["budget_joules"],
                                        "from": f"scheduled/eval_test.json at {self.evaluated_frames('scheduled'):,} frames"}
-        ckpt = self._checkpoint(agent)
-        export_weights(ckpt, out, frames)
-        atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
         report["checkpoint"] = "policy.pt"
         with atomic_file(out / "eval_test.json") as tmp:
             Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
