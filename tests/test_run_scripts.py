@@ -56,3 +56,23 @@ def test_measure_worker_memory_prints_the_memory_of_its_envs(capsys):
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     # >=: in a test process that already holds these scenes the envs may fit in memory it has
     assert row["envs"] == 2 and row["scenes"] == 1 and row["resident_mb"] >= row["start_mb"] > 0
+
+
+def test_stop_distances_sorts_episodes_by_how_they_ended(tmp_path, capsys):
+    import json
+
+    stops = _script("stop_distances")
+    def ep(d, steps, scene="a"):
+        return {"distance_to_goal": d, "num_steps": steps, "success": float(d <= 0.2 and steps < 500), "spl": 0.5,
+                "scene": scene}
+    report = {"episodes": [ep(0.05, 40), ep(0.19, 60), ep(0.21, 70, "b"), ep(0.29, 80), ep(0.31, 90), ep(0.1, 500)]}
+    s = stops.summary(report, radius=0.2, max_steps=500)
+    assert (s["inside"], s["near_miss"], s["farther"], s["out_of_steps"]) == (2, 2, 1, 1)
+    assert s["near_miss_by_scene"] == {"a": 1, "b": 1} and sum(s["histogram"]) == 5
+    path = tmp_path / "eval.json"
+    path.write_text(json.dumps(report))
+    stops.main([str(path)])
+    assert "0.2-0.3 m 2" in capsys.readouterr().out
+    path.write_text("{}")
+    with pytest.raises(SystemExit, match="not a readable mjav-eval report"):
+        stops.main([str(path)])

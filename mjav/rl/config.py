@@ -2,8 +2,8 @@
 
 The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 
-* ``env``: the suite task and the vectorized env (``num_envs`` None = ``mjav.rl.budget.ENVS_PER_CORE`` per CPU core, in one
-  worker process per core);
+* ``env``: the suite task and the vectorized env (``num_envs`` None = ``mjav.rl.budget.ENVS_PER_CORE`` per
+  CPU core, in one worker process per core);
 * ``runner``: rsl-rl's ``OnPolicyRunner`` train config, with classes resolved by name
   (``"mjav.rl.ppo:SegmentPPO"``, ``"mjav.rl.models:MultimodalRecurrentPolicy"``,
   ``"mjav.rl.distributions:CategoricalDistribution"``); ``"mjav.rl.ppo:PaddedPPO"`` (or plain ``"PPO"``) for padded mini-batches;
