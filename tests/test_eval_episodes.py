@@ -4,6 +4,7 @@ from __future__ import annotations
 from collections import Counter
 
 import pytest
+import torch
 
 from mjav.scenes.episode_sets import read_episode_set, shipped_set_path
 from mjav.suite.episode_source import fixed_episode_set
@@ -35,3 +36,25 @@ def test_envs_share_one_set_over_several_configured_scenes() -> None:
     expected = fixed_episode_set(scenes, scene_bundle, 5, seed=2, split="val")
     assert [r["episode_id"] for r in report["episodes"]] == [e.episode_id for e in expected]
     assert Counter(r["scene"] for r in report["episodes"]) == {"room_0": 3, "room_1": 2}
+
+
+def test_envs_that_played_their_share_wait_and_the_results_do_not_change(monkeypatch) -> None:
+    """7 val episodes on 3 envs: the env with 2 episodes waits for the others (held, not stepped), and every
+    episode's result is what it was when the envs played on uncounted episodes."""
+    from mjav.envs.vec import MjavVecEnv
+
+    cfg = _cfg("env.scenes=null", "env.task_kwargs.max_steps=12")
+    real_step, active_steps = MjavVecEnv.step, []
+
+    def counting(self, actions, active=None):
+        active_steps.append(self.num_envs if active is None else int(torch.as_tensor(active).sum()))
+        return real_step(self, actions, active)
+
+    monkeypatch.setattr(MjavVecEnv, "step", counting)
+    held = evaluate(cfg, None, 7, "val", 3)
+    held_steps, active_steps[:] = sum(active_steps), []
+    monkeypatch.setattr(MjavVecEnv, "step", lambda self, actions, active=None: counting(self, actions))
+    played_on = evaluate(cfg, None, 7, "val", 3)
+    assert held["episodes"] == played_on["episodes"]
+    assert held_steps < sum(active_steps), (held_steps, sum(active_steps))
+

@@ -120,6 +120,24 @@ def test_seeds_are_base_plus_index_and_one_hot_actions() -> None:
         assert torch.equal(oa["spectrogram"][1], ob["spectrogram"][0]) and ra[1] == rb[0]
 
 
+def test_held_envs_keep_their_state_and_go_on_where_they_stood() -> None:
+    with MjavVecEnv(tiny_factory, num_envs=2, num_workers=2, base_seed=5) as env, \
+            MjavVecEnv(tiny_factory, num_envs=2, num_workers=1, base_seed=5) as twin:
+        fwd = torch.ones(2, dtype=torch.long)
+        env.step(fwd)
+        twin.step(fwd)
+        before = env.get_observations()["pointgoal"][1].clone()
+        for _ in range(3):  # env 1 held: no step, no reward, the same observation
+            obs, rew, dones, _ = env.step(fwd, torch.tensor([True, False]))
+            assert rew[1] == 0 and not dones[1] and torch.equal(obs["pointgoal"][1], before)
+        assert env.episode_length_buf.tolist() == [4, 1]
+        obs, rew, _, _ = env.step(fwd)  # released: its second step, as the twin's that was never held
+        twin_obs, twin_rew, _, _ = twin.step(fwd)
+        assert torch.equal(obs["pointgoal"][1], twin_obs["pointgoal"][1]) and rew[1] == twin_rew[1]
+        with pytest.raises(ValueError, match="active has 3 entries for 2 envs"):
+            env.step(fwd, torch.ones(3, dtype=torch.bool))
+
+
 def test_invalid_actions_raise_clear_errors() -> None:
     with MjavVecEnv(tiny_factory, num_envs=2, num_workers=1) as env:
         with pytest.raises(InvalidActionError, match="action 7 of env 1"):

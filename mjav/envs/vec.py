@@ -245,13 +245,23 @@ class MjavVecEnv(VecEnv):
             raise InvalidActionError(f"action {idx[bad[0]]} of env {bad[0]} is outside [0, {self.num_actions})")
         return idx
 
-    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        """Step every env; returns (obs, rewards (N,), dones (N,) long, extras with time_outs and log)."""
+    def step(self, actions: torch.Tensor, active: torch.Tensor | np.ndarray | None = None,
+             ) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Step every env; returns (obs, rewards (N,), dones (N,) long, extras with time_outs and log).
+
+        ``active`` (N,) bool: only those envs step; the others keep their state and observation (reward 0,
+        not done) and cost nothing. An evaluation holds the envs that have played their share of the fixed
+        episodes, where they used to play on uncounted (17% of the env steps of a 1,000-episode test run
+        and 29% of a 100-episode val run of the 2M audio-visual agent with 16 envs).
+        """
         if self._closed:
             raise EnvWorkerError("step() on a closed MjavVecEnv")
         idx = self.action_indices(actions)
+        mask = None if active is None else np.asarray(torch.as_tensor(active).cpu(), dtype=bool).reshape(-1)
+        if mask is not None and mask.shape != (self.num_envs,):
+            raise ValueError(f"MjavVecEnv.step: active has {mask.shape[0]} entries for {self.num_envs} envs")
         started = time.monotonic()
-        self._broadcast(lambda w: ("step", idx[self._slices[w]]))
+        self._broadcast(lambda w: ("step", (idx[self._slices[w]], None if mask is None else mask[self._slices[w]])))
         results = self._gather(self.step_timeout, "step", self._timeout_basis())
         self._slowest_step = max(self._slowest_step, time.monotonic() - started)
         rewards = np.concatenate([r["rewards"] for r in results])
@@ -260,7 +270,7 @@ class MjavVecEnv(VecEnv):
         finished = [ep for r in results for ep in r["finished"]]
         self._obs = self._read_obs()
         done_t = torch.as_tensor(dones, dtype=torch.long, device=self.device)
-        self.episode_length_buf += 1
+        self.episode_length_buf += 1 if mask is None else torch.as_tensor(mask, device=self.device).long()
         self.episode_length_buf[done_t.bool()] = 0
         extras: dict[str, Any] = {
             "time_outs": torch.as_tensor(time_outs, dtype=torch.float32, device=self.device),

@@ -149,11 +149,15 @@ class _Envs:
         if self.track_energy:
             self.energy[k] = _energy(self.envs[k], self.track_energy)
 
-    def step(self, actions: np.ndarray) -> dict:
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> dict:
+        """Step each env by its action; an env with ``active[k]`` False is left as it is (reward 0, not done,
+        its observation rows unchanged)."""
         n = len(self.envs)
         out = {"rewards": np.zeros(n, np.float32), "dones": np.zeros(n, np.int64), "time_outs": np.zeros(n, np.float32),
                "finished": [], "step_energy": np.zeros(n, np.float32)}
         for k, env in enumerate(self.envs):
+            if active is not None and not active[k]:
+                continue
             self.context = (self.indices[k], "step")
             ts = env.step(int(actions[k]))
             out["rewards"][k] = float(ts.reward or 0.0)
@@ -215,7 +219,7 @@ def worker_main(conn: Any, factory: Callable, indices: list[int], seeds: list[in
                     envs.reset_one(k)
                 conn.send(("ok", None))
             elif command == "step":
-                conn.send(("ok", envs.step(data)))
+                conn.send(("ok", envs.step(*data)))  # (actions, active mask or None)
             else:
                 raise ValueError(f"unknown worker command {command!r}")
     except Exception as exc:  # noqa: BLE001 - every failure is reported to the trainer

@@ -69,10 +69,13 @@ def evaluate(cfg: dict, checkpoint: str | None, episodes: int, split: str, num_e
                     actions = torch.randint(env.num_actions, (num_envs,), generator=generator)
                 else:
                     actions = policy(obs, stochastic_output=not deterministic)
-                obs, _, dones, extras = env.step(actions)
+                # an env that has played its share waits, not stepped; its actions are still drawn, so the
+                # others sample what they sampled when it played on (exactly so for ungated encoders: a gated
+                # CNN's batch then holds its stale frame instead of a new episode's)
+                obs, _, dones, extras = env.step(actions, torch.tensor([d < q for d, q in zip(done_count, quota)]))
                 for ep in extras["finished"]:
                     i = ep["env"]
-                    if done_count[i] < quota[i]:  # env i's later episodes wrap around the set: not counted
+                    if done_count[i] < quota[i]:  # a vec env that ignores holding wraps around: not counted
                         results.append({"episode": i + num_envs * done_count[i], **ep})
                         done_count[i] += 1
                 if policy is not None:
