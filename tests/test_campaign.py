@@ -109,7 +109,7 @@ def test_a_run_under_other_settings_is_not_continued(tmp_path):
     with pytest.raises(campaign_mod.ConfigError) as err:
         c.check_drift("pointgoal", campaign_mod.resolve_budget({**cfg, "device": "cpu", "frames": 64}), run_dir)
     msg = str(err.value)
-    assert "runner.actor.pointgoal_encoding='identity', where the campaign sets 'polar'" in msg, msg
+    assert "runner.actor.pointgoal_encoding='identity', where the campaign sets 'polar_log'" in msg, msg
     assert "move" in msg and str(run_dir) in msg and "\n" not in msg
 
     # through the campaign: a checkpoint there makes advance() check before it trains anything

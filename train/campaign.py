@@ -49,12 +49,13 @@ ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sp
 #: encoders in bf16 where this machine times them faster (``auto``, mjav.rl.precision: the weights stay
 #: fp32, so a run continues on a machine without AMX in fp32); and three changes from the reference
 #: paper's PPO for every agent, with their evidence in docs/campaign.md: 4 recurrent mini-batches (4x the
-#: gradient steps per frame at the same compute), the polar GPS encoding (distance, cos, sin) and the
-#: entropy coefficient 0.02 instead of 0.2 (with 0.2 the audio-visual agent never succeeded in 662k
-#: frames; with 0.02 its val success was 0.20 at 252k)
+#: gradient steps per frame at the same compute), the polar GPS encoding with the log distance
+#: (distance, ln(distance + 1 cm), cos, sin: val success 0.42 at 751k frames where (distance, cos, sin)
+#: had 0.34) and the entropy coefficient 0.02 instead of 0.2 (with 0.2 the audio-visual agent never
+#: succeeded in 662k frames; with 0.02 its val success was 0.20 at 252k)
 PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=10",
             "runner.actor.encoder_precision=auto",
-            "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar",
+            "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar_log",
             "runner.algorithm.entropy_coef=0.02"]
 CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
                 "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
