@@ -291,6 +291,35 @@ def test_polar_log_encoding_adds_log_distance_that_resolves_the_success_radius()
         assert torch.allclose(trunk.encode(obs.to_dict())[:, -5:-1], feats)  # then depth_on
 
 
+def test_polar_fourier_encoding_makes_the_step_trap_one_threshold() -> None:
+    from mjav.rl.encoders import DISTANCE_PERIODS, polar
+
+    goals = torch.tensor([[0.2, 0.0], [0.0, 0.25], [0.7, 0.0], [6.0, -8.0]])
+    feats = polar(goals, log_distance=True, periods=DISTANCE_PERIODS)
+    assert feats.shape == (4, 4 + 2 * len(DISTANCE_PERIODS))
+    assert torch.allclose(feats[:, :4], polar(goals, log_distance=True))  # polar_log first
+    half = DISTANCE_PERIODS.index(0.5)
+    sin_half, cos_half = feats[:, 4 + 2 * half], feats[:, 5 + 2 * half]
+    assert torch.allclose(sin_half[[0, 2]], sin_half[[2, 0]], atol=1e-5)  # 0.2 and 0.7 m: one 0.5 m step apart
+    assert torch.allclose(cos_half[0], cos_half[2], atol=1e-5)
+    assert torch.allclose(feats[3, 4:], torch.tensor([0.0, 1.0] * 4), atol=1e-4)  # 10 m: whole periods
+    # walking straight at the goal in 0.5 m steps ends 0.2-0.3 m away iff distance mod 0.5 is in (0.2, 0.3):
+    # in metres a sawtooth, with these features one threshold on one of them
+    d = torch.linspace(0.01, 4.0, 3991)
+    trapped = ((d % 0.5) > 0.2) & ((d % 0.5) < 0.3)
+    f = polar(torch.stack([d, torch.zeros_like(d)], -1), periods=(0.5,))
+    detector = -f[:, 4] > torch.cos(torch.tensor(0.2 * torch.pi))
+    edge = ((d % 0.5 - 0.2).abs() < 1e-3) | ((d % 0.5 - 0.3).abs() < 1e-3)  # float rounding at the edges
+    assert bool((detector == trapped)[~edge].all()) and int(trapped.sum()) > 700
+    obs = make_obs(4)
+    obs["pointgoal"] = goals
+    log = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8, pointgoal_encoding="polar_log")
+    trunk = MultimodalTrunk(obs, KEYS, encoder_dim=8, rnn_hidden_dim=8, pointgoal_encoding="polar_fourier")
+    assert trunk.feature_dim == log.feature_dim + 2 * len(DISTANCE_PERIODS)
+    with torch.no_grad():
+        assert torch.allclose(trunk.encode(obs.to_dict())[:, -13:-1], feats)  # then depth_on
+
+
 def _conv_out(size: int, kernel: int, stride: int) -> int:
     return (size - kernel) // stride + 1
 

@@ -89,22 +89,27 @@ def _rename_no_depth(state_dict, prefix, *args) -> None:
         state_dict[prefix + "off_embedding.depth"] = state_dict.pop(old)
 
 
-#: The GPS encodings of ``MultimodalTrunk``: name -> features per (forward, left) reading.
-POINTGOAL_ENCODINGS = {"identity": 2, "polar": 3, "polar_log": 4}
-
 #: ``polar_log``'s floor inside the logarithm, metres: ln(d + 1 cm) stays finite at the goal.
 LOG_DISTANCE_FLOOR = 0.01
 
+#: ``polar_fourier``'s periods (metres) of the distance's sin/cos features, octaves around the 0.5 m step.
+DISTANCE_PERIODS = (0.25, 0.5, 1.0, 2.0)
 
-def polar(goal: torch.Tensor, log_distance: bool = False) -> torch.Tensor:
+#: The GPS encodings of ``MultimodalTrunk``: name -> features per (forward, left) reading.
+POINTGOAL_ENCODINGS = {"identity": 2, "polar": 3, "polar_log": 4, "polar_fourier": 4 + 2 * len(DISTANCE_PERIODS)}
+
+
+def polar(goal: torch.Tensor, log_distance: bool = False, periods: tuple[float, ...] = ()) -> torch.Tensor:
     """(..., 2) goal vectors (forward, left) -> (..., 3) (distance, cos bearing, sin bearing); a goal
     at the robot's centre reads bearing 0. ``log_distance``: (..., 4), with ln(distance + 1 cm) after
-    the distance."""
+    the distance. ``periods``: then sin and cos of 2 pi distance / period for each period, in order."""
     distance = goal.norm(dim=-1, keepdim=True)
     unit = torch.where(distance > 1e-6, goal / distance.clamp_min(1e-6), goal.new_tensor([1.0, 0.0]))
-    if log_distance:
-        return torch.cat([distance, torch.log(distance + LOG_DISTANCE_FLOOR), unit], dim=-1)
-    return torch.cat([distance, unit], dim=-1)
+    parts = [distance, torch.log(distance + LOG_DISTANCE_FLOOR), unit] if log_distance else [distance, unit]
+    for period in periods:
+        phase = distance * (2.0 * torch.pi / period)
+        parts.extend((torch.sin(phase), torch.cos(phase)))
+    return torch.cat(parts, dim=-1)
 
 
 def _map_state(state: HiddenState, fn) -> HiddenState:
@@ -146,6 +151,11 @@ class MultimodalTrunk(nn.Module):
         spreads distances out (0.2 and 0.25 m differ by 0.21 there, by 0.05 in metres), while far
         away it grows slowly. A policy on ``"polar"`` stopped confidently just outside the 0.2 m
         success radius (docs/campaign.md, "The stop just outside the goal").
+        ``"polar_fourier"`` adds sin and cos of 2 pi distance / p for p in ``DISTANCE_PERIODS``: the
+        phase of the distance against the 0.5 m forward step. Walking straight at the goal, a remainder
+        of 0.2-0.3 m (distance mod 0.5) ends 0.2-0.3 m away whatever the agent does next, a trap the
+        agent must see coming steps ahead; in metres or their log it is a sawtooth, here one
+        threshold on a feature.
 
         ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
         float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
@@ -160,7 +170,8 @@ class MultimodalTrunk(nn.Module):
             raise ValueError(f"pointgoal_encoding must be one of {', '.join(map(repr, POINTGOAL_ENCODINGS))}, "
                              f"got {pointgoal_encoding!r}")
         self.polar_key = pointgoal_key if pointgoal_encoding != "identity" else None
-        self.log_distance = pointgoal_encoding == "polar_log"
+        self.log_distance = pointgoal_encoding in ("polar_log", "polar_fourier")
+        self.distance_periods = DISTANCE_PERIODS if pointgoal_encoding == "polar_fourier" else ()
         self.bf16 = False  # set below, once the encoders exist (``auto`` times them)
         self.groups = list(groups)
         self.image_keys: list[str] = []
@@ -233,7 +244,7 @@ class MultimodalTrunk(nn.Module):
                 parts.append(emb)
                 continue
             parts.append(self._encoder(key, x))
-        parts.extend(polar(obs[key], self.log_distance) if key == self.polar_key else obs[key]
+        parts.extend(polar(obs[key], self.log_distance, self.distance_periods) if key == self.polar_key else obs[key]
                      for key in self.vector_keys)
         return torch.cat(parts, dim=-1)
 
