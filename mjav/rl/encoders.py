@@ -155,7 +155,8 @@ class MultimodalTrunk(nn.Module):
         phase of the distance against the 0.5 m forward step. Walking straight at the goal, a remainder
         of 0.2-0.3 m (distance mod 0.5) ends 0.2-0.3 m away whatever the agent does next, a trap the
         agent must see coming steps ahead; in metres or their log it is a sawtooth, here one
-        threshold on a feature.
+        threshold on a feature. In the campaign's pilot it did not help (docs/campaign.md, "The 0.5 m
+        step's trap": val success 0.337 against polar_log's 0.423 at 751k frames).
 
         ``encoder_precision="bf16"`` runs the CNNs under bfloat16 autocast (their features return as
         float32; the GRU and heads stay float32): on CPUs with AMX (e.g. Xeon Sapphire Rapids) the
