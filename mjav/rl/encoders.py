@@ -95,8 +95,14 @@ LOG_DISTANCE_FLOOR = 0.01
 #: ``polar_fourier``'s periods (metres) of the distance's sin/cos features, octaves around the 0.5 m step.
 DISTANCE_PERIODS = (0.25, 0.5, 1.0, 2.0)
 
-#: The GPS encodings of ``MultimodalTrunk``: name -> features per (forward, left) reading.
-POINTGOAL_ENCODINGS = {"identity": 2, "polar": 3, "polar_log": 4, "polar_fourier": 4 + 2 * len(DISTANCE_PERIODS)}
+#: The GPS encodings of ``MultimodalTrunk``: name -> the keyword arguments of ``polar`` (None: the raw
+#: (forward, left) reading).
+POINTGOAL_ENCODINGS: dict[str, dict | None] = {
+    "identity": None,
+    "polar": {},
+    "polar_log": {"log_distance": True},
+    "polar_fourier": {"log_distance": True, "periods": DISTANCE_PERIODS},
+}
 
 
 def polar(goal: torch.Tensor, log_distance: bool = False, periods: tuple[float, ...] = ()) -> torch.Tensor:
@@ -170,9 +176,8 @@ class MultimodalTrunk(nn.Module):
         if pointgoal_encoding not in POINTGOAL_ENCODINGS:
             raise ValueError(f"pointgoal_encoding must be one of {', '.join(map(repr, POINTGOAL_ENCODINGS))}, "
                              f"got {pointgoal_encoding!r}")
-        self.polar_key = pointgoal_key if pointgoal_encoding != "identity" else None
-        self.log_distance = pointgoal_encoding in ("polar_log", "polar_fourier")
-        self.distance_periods = DISTANCE_PERIODS if pointgoal_encoding == "polar_fourier" else ()
+        self.polar_kwargs = POINTGOAL_ENCODINGS[pointgoal_encoding]
+        self.polar_key = pointgoal_key if self.polar_kwargs is not None else None
         self.bf16 = False  # set below, once the encoders exist (``auto`` times them)
         self.groups = list(groups)
         self.image_keys: list[str] = []
@@ -198,7 +203,8 @@ class MultimodalTrunk(nn.Module):
                     raise ValueError(f"pointgoal_encoding={pointgoal_encoding!r} needs a (2,) '{key}' observation, "
                                      f"got {shape}")
                 self.vector_keys.append(key)
-                feature_dim += POINTGOAL_ENCODINGS[pointgoal_encoding] if key == self.polar_key else shape[0]
+                feature_dim += (polar(torch.zeros(1, 2), **self.polar_kwargs).shape[-1] if key == self.polar_key
+                                else shape[0])
             else:
                 raise ValueError(f"observation group '{key}' of shape {shape}: only images (C, H, W) and 1-D "
                                  "vectors are supported")
@@ -245,7 +251,7 @@ class MultimodalTrunk(nn.Module):
                 parts.append(emb)
                 continue
             parts.append(self._encoder(key, x))
-        parts.extend(polar(obs[key], self.log_distance, self.distance_periods) if key == self.polar_key else obs[key]
+        parts.extend(polar(obs[key], **self.polar_kwargs) if key == self.polar_key else obs[key]
                      for key in self.vector_keys)
         return torch.cat(parts, dim=-1)
 
