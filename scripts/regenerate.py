@@ -9,7 +9,8 @@ generator), the energy doc's worked example, the scripted-policy results the not
 notebook figures, the scene previews, and optionally the quick preset's training results. Tests
 compare one cheap part of each with the shipped files, so a change that moves a number fails CI
 until this script is rerun. The reference campaign's results are made by ``python -m
-train.campaign``, not here (days of training).
+train.campaign``, not here (days of training); ``tests/test_reference_results.py`` reruns the first
+test episodes of each shipped agent, and docs/campaign.md says how to regenerate an evaluation.
 """
 from __future__ import annotations
 

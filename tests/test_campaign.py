@@ -56,11 +56,21 @@ def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
     status = _campaign(tmp_path, 96, lines, runs="fresh_runs").status()
     assert "trained 0 (continues from the committed weights at 64)   evaluated         64" in status, status
     _campaign(tmp_path, 96, lines, runs="fresh_runs").run()
-    assert any("starting from the committed weights at 64 frames" in line for line in lines), lines
+    assert any("the committed weights at 64 frames" in line and "starting from them" in line for line in lines), lines
     assert not any("training 0 ->" in line for line in lines)
-    assert json.loads((out / "eval_test.json").read_text())["frames"] == 96
+    report = json.loads((out / "eval_test.json").read_text())
+    assert report["frames"] == 96
     with open(out / "curve.csv") as f:
         assert [int(r["frames"]) for r in csv.DictReader(f)] == [16, 32, 48, 64, 80, 96]  # the old points kept
+
+    # a shipped evaluation set aside (to regenerate it after a code change), on yet another machine: the
+    # committed weights are evaluated again, not trained, and give the same episodes
+    (out / "eval_test.json").rename(tmp_path / "old_eval.json")
+    lines.clear()
+    _campaign(tmp_path, 96, lines, runs="other_runs").run()
+    assert any("evaluating them again" in line for line in lines), lines
+    assert not any("training" in line for line in lines), lines
+    assert json.loads((out / "eval_test.json").read_text())["episodes"] == report["episodes"]
 
 
 def test_constrained_needs_the_scheduled_agents_energy(tmp_path):

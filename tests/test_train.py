@@ -65,6 +65,12 @@ def test_eval_writes_json_and_table(run: Path) -> None:
     assert ("| Task | Agent | Sensor Modality | Success | SPL | depth on-rate | depth requests per action (paper's "
             "turn-on rate) | energy J |") in table
     assert "| pointgoal | pointgoal | Depth + GPS |" in table and "| 100.0% / 100.0% | n/a / n/a |" in table
+    # the precision the encoders ran in is recorded, and --precision replaces the run's
+    assert report["encoder_precision"] == "fp32"
+    bf16 = run / "bf16.json"
+    assert eval_main([str(run / "model_1.pt"), "--episodes", "1", "--split", "val", "--precision", "bf16",
+                      "--out", str(bf16)]) == 0
+    assert json.loads(bf16.read_text())["encoder_precision"] == "bf16"
     rand = run / "rand.json"
     assert eval_main([str(run), "--episodes", "3", "--split", "val", "--random", "--out", str(rand)]) == 0
     again = run / "rand2.json"

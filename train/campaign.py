@@ -150,8 +150,10 @@ class Campaign:
             if init is not None:
                 self.check_drift(agent, cfg, self.out_dir(agent))
                 done = int(init["frames"])
-                self.log(f"campaign: {agent}: no run folder in {run_dir}; starting from the committed weights at "
-                         f"{done:,} frames ({self.out_dir(agent)}) with a fresh optimizer")
+                what = ("evaluating them again (no eval_test.json at that milestone)" if done >= target
+                        else "starting from them with a fresh optimizer")
+                self.log(f"campaign: {agent}: no run folder in {run_dir}; the committed weights at {done:,} frames "
+                         f"({self.out_dir(agent)}): {what}")
         if init is None and done > 0 and (done >= target or done % self.curve_every < fpi):
             self.curve_point(agent, cfg, done)  # a run killed between training and its curve point
         while done < target:
@@ -235,9 +237,13 @@ class Campaign:
         ``eval_test.json`` episode for episode (the fp32 checkpoint's sampled actions differ)."""
         out = self.out_dir(agent)
         out.mkdir(parents=True, exist_ok=True)
-        ckpt = self._checkpoint(agent)
-        export_weights(ckpt, out, frames)
-        atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+        ckpt, _ = self._newest(agent)
+        if ckpt is not None:
+            export_weights(ckpt, out, frames)
+            atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+        elif self._shipped_frames(agent) != frames:  # no run folder: only the committed weights of these frames
+            raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} and no committed policy.pt of "
+                              f"{frames:,} frames in {out}")
         report = self._evaluate(agent, "test", self.test_episodes, out / "policy.pt")
         report["frames"] = frames
         report["agent"] = agent
@@ -250,6 +256,11 @@ class Campaign:
         m = report["mean"]
         self.log(f"campaign: {agent} at {frames:,} frames: test success {m['success']:.3f}, SPL {m['spl']:.3f} "
                  f"({report['num_episodes']} episodes) -> {out}")
+
+    def _shipped_frames(self, agent: str) -> int | None:
+        """Frames of the committed ``policy.pt`` (None without one)."""
+        path = self.out_dir(agent) / "policy.pt"
+        return int(torch.load(path, map_location="cpu", weights_only=True)["frames"]) if path.exists() else None
 
     def _milestone_weights(self, agent: str) -> dict | None:
         """The committed actor and critic weights of the agent's last milestone, as float32 state dicts."""
@@ -302,9 +313,9 @@ class Campaign:
                 trained = f"{self.frames_done(agent, cfg):,}"
             except ConfigError as exc:
                 trained = f"waiting ({exc})"
-            if trained == "0" and (self.out_dir(agent) / "policy.pt").exists():  # a new machine: not from scratch
-                committed = torch.load(self.out_dir(agent) / "policy.pt", map_location="cpu", weights_only=True)
-                trained = f"0 (continues from the committed weights at {int(committed['frames']):,})"
+            committed = self._shipped_frames(agent) if trained == "0" else None
+            if committed is not None:  # a new machine: not from scratch
+                trained = f"0 (continues from the committed weights at {committed:,})"
             curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
             lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
                          f"curve points {curve}")

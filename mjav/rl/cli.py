@@ -17,6 +17,7 @@ from mjav.rl.budget import describe_budget, parse_frames, resolve_budget, resolv
 from mjav.rl.config import ConfigError, apply_overrides, build_config, load_config, sets_iterations, validate
 from mjav.rl.evaluation import TABLE_HEADER, evaluate, table_row
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
+from mjav.rl.precision import PRECISIONS
 from mjav.rl.presets import AGENTS, BUDGETS
 from mjav.rl.training import train
 
@@ -140,6 +141,9 @@ def _eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the envs and of action sampling")
     p.add_argument("--deterministic", action="store_true", help="take the most likely action instead of sampling")
     p.add_argument("--random", action="store_true", help="evaluate a uniform random policy instead")
+    p.add_argument("--precision", choices=PRECISIONS,
+                   help="the CNN encoders' precision (default: the run's runner.actor.encoder_precision); a report's "
+                        "episodes reproduce only under the precision it records as encoder_precision")
     p.add_argument("--device", default="cpu")
     p.add_argument("--trust-config", action="store_true",
                    help="let the run's config.yaml name classes outside mjav, train and rsl_rl (runs their code)")
@@ -168,6 +172,8 @@ def eval_main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"{out} is a results folder's shipped evaluation (it records the frames trained) and "
                               f"is kept: pass --out PATH to write this evaluation elsewhere")
         cfg = load_config(ckpt.parent / "config.yaml", device=args.device, allow_any_class=args.trust_config)
+        if args.precision:
+            cfg = apply_overrides(cfg, [f"runner.actor.encoder_precision={args.precision}"])
         num_envs = args.num_envs or resolved_num_envs(cfg)
         report = evaluate(cfg, None if args.random else str(ckpt), args.episodes, args.split, num_envs,
                           seed=args.seed, deterministic=args.deterministic, device=args.device)

@@ -88,6 +88,9 @@ def evaluate(cfg: dict, checkpoint: str | None, episodes: int, split: str, num_e
     return {
         "task": cfg["env"]["task"], "agent": "random" if checkpoint is None else (cfg.get("preset") or "agent"),
         "checkpoint": checkpoint, "split": split, "num_episodes": len(results), "deterministic": deterministic,
+        # what encoder_precision="auto" resolved to on this machine: another precision samples other actions
+        # on a few steps, so reproducing this report's episodes needs the same one
+        "encoder_precision": getattr(getattr(policy, "trunk", None), "encoder_precision", None),
         "sensor_modality": sensor_modality(keys), "scenes": scene_counts(results), "mean": mean_metrics(results),
         # rates from the counts summed over all episodes (the means above average per-episode ratios)
         "pooled": pooled_rates(results), "episodes": results,
