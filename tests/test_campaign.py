@@ -282,7 +282,8 @@ def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path,
 
 def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     """README's "Where it stands" names every agent with a shipped curve and its newest val point, as the
-    curve has it (success to 2 places, SPL to 3): a committed curve point without the README moved fails."""
+    curve has it (success to 2 places, SPL to 3), and every shipped test evaluation's success, SPL and
+    ends; a committed result without the README moved fails, and so does a stale test figure anywhere."""
     import re
     from pathlib import Path
 
@@ -305,6 +306,27 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
         assert found is not None, f"README.md 'Where it stands' does not quote {agent}'s curve: add '{want}'"
         quoted = " ".join(found.group(1).split())
         assert quoted == want, f"README.md 'Where it stands' quotes {quoted!r} for {agent}; {path} says '{want}'"
+    # and every shipped test evaluation: its success and SPL, and how its episodes ended (scripts/stop_distances.py)
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("stop_distances", root / "scripts" / "stop_distances.py")
+    stops = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(stops)
+    shipped: set[str] = set()
+    for path in sorted((root / "docs" / "results" / "reference").glob("*/eval_test.json")):
+        agent, report = path.parent.name, json.loads(path.read_text())
+        m, ended = report["mean"], stops.summary(report, 0.2, 500)
+        want = (f"test success {m['success']:.3f}, SPL {m['spl']:.3f} at {report['frames']:,} frames",
+                f"{ended['near_miss']} of the {ended['episodes']:,} episodes stop 0.2-0.3 m",
+                f"{ended['farther']} farther, {ended['out_of_steps']} run out of steps")
+        flat = " ".join(status[status.index(f"`{agent}`"):].split())
+        for phrase in want:
+            assert phrase in flat, f"README.md 'Where it stands' does not quote {agent}'s {path}: add '{phrase}'"
+        shipped.add(want[0])
+    # and no other test figure anywhere in the README (the headline quotes them too)
+    for phrase in re.findall(r"test success [\d.]+, SPL [\d.]+ at [\d,]+ frames", " ".join(readme.split())):
+        assert phrase in shipped, f"README.md quotes '{phrase}', which no shipped eval_test.json gives ({sorted(shipped)})"
 
 
 def test_the_tables_and_bounds_follow_each_agent_as_it_lands(tmp_path, monkeypatch):
