@@ -29,7 +29,8 @@ def summary(report: dict, radius: float, max_steps: int) -> dict:
     near = stopped & (dist > radius) & (dist <= radius + 0.1)
     scenes: dict[str, int] = {}
     for e, n in zip(eps, near):
-        scenes[e.get("scene", "?")] = scenes.get(e.get("scene", "?"), 0) + int(n)
+        scene = e.get("scene") or str(e.get("episode_id", "?")).split(":")[0]  # the oracle's episodes: id only
+        scenes[scene] = scenes.get(scene, 0) + int(n)
     return {
         "episodes": len(eps), "success": float(np.mean([e["success"] for e in eps])),
         "spl": float(np.mean([e["spl"] for e in eps])),
