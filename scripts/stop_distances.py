@@ -7,7 +7,8 @@ Reads ``mjav-eval`` reports (their per-episode ``distance_to_goal`` and ``num_st
 report: success, SPL, the episodes that stopped inside the success radius, just outside it (up to
 ``--radius`` + 0.1 m: the near misses, from where no single 0.5 m step lands inside), farther, and
 those that used all ``--max-steps``; then the stopped episodes per distance bin, and the near misses
-per scene. docs/campaign.md ("The stop just outside the goal") quotes it.
+per scene, and what success and SPL would have been with ``--radius`` as the success radius (the
+report's own at the protocol's 0.2 m). docs/campaign.md ("The stop just outside the goal") quotes it.
 """
 from __future__ import annotations
 
@@ -31,7 +32,13 @@ def summary(report: dict, radius: float, max_steps: int) -> dict:
     for e, n in zip(eps, near):
         scene = e.get("scene") or str(e.get("episode_id", "?")).split(":")[0]  # the oracle's episodes: id only
         scenes[scene] = scenes.get(scene, 0) + int(n)
+    # what success and SPL would have been with this radius (the report's own at the protocol's 0.2 m)
+    inside = stopped & (dist <= radius)
+    geodesic = np.array([float(e["geodesic_start"]) for e in eps])
+    path = np.array([float(e["path_length"]) for e in eps])
+    spl_at_radius = inside * geodesic / np.maximum(np.maximum(path, geodesic), 1e-9)
     return {
+        "success_at_radius": float(inside.mean()), "spl_at_radius": float(spl_at_radius.mean()),
         "episodes": len(eps), "success": float(np.mean([e["success"] for e in eps])),
         "spl": float(np.mean([e["spl"] for e in eps])),
         "inside": int((stopped & (dist <= radius)).sum()), "near_miss": int(near.sum()),
@@ -54,6 +61,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{path}: {s['episodes']} episodes, success {s['success']:.3f}, SPL {s['spl']:.3f}; stopped within "
               f"{args.radius:g} m {s['inside']}, {args.radius:g}-{args.radius + 0.1:g} m {s['near_miss']}, farther "
               f"{s['farther']}; out of steps {s['out_of_steps']}")
+        print(f"  with a success radius of {args.radius:g} m: success {s['success_at_radius']:.3f}, "
+              f"SPL {s['spl_at_radius']:.3f}")
         print("  stopped at (m): " + ", ".join(f"{lo:g}-{hi:g} {n}" for lo, hi, n in zip(BINS, BINS[1:], s["histogram"])))
         print("  near misses by scene: " + ", ".join(f"{k} {v}" for k, v in sorted(s["near_miss_by_scene"].items())))
 

@@ -64,11 +64,15 @@ def test_stop_distances_sorts_episodes_by_how_they_ended(tmp_path, capsys):
     stops = _script("stop_distances")
     def ep(d, steps, scene="a"):
         return {"distance_to_goal": d, "num_steps": steps, "success": float(d <= 0.2 and steps < 500), "spl": 0.5,
-                "scene": scene}
+                "scene": scene, "geodesic_start": 4.0, "path_length": 5.0}
     report = {"episodes": [ep(0.05, 40), ep(0.19, 60), ep(0.21, 70, "b"), ep(0.29, 80), ep(0.31, 90), ep(0.1, 500)]}
     s = stops.summary(report, radius=0.2, max_steps=500)
     assert (s["inside"], s["near_miss"], s["farther"], s["out_of_steps"]) == (2, 2, 1, 1)
     assert s["near_miss_by_scene"] == {"a": 1, "b": 1} and sum(s["histogram"]) == 5
+    # success and SPL had the radius been another: the stops within it, each with SPL 4 / 5
+    assert s["success_at_radius"] == pytest.approx(2 / 6) and s["spl_at_radius"] == pytest.approx(2 * 0.8 / 6)
+    wider = stops.summary(report, radius=0.3, max_steps=500)
+    assert wider["success_at_radius"] == pytest.approx(4 / 6) and wider["spl_at_radius"] == pytest.approx(4 * 0.8 / 6)
     path = tmp_path / "eval.json"
     path.write_text(json.dumps(report))
     stops.main([str(path)])
