@@ -222,8 +222,9 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
         ids = ids or [e["episode_id"] for e in r["episodes"]]
         m = r["mean"]
         assert m["energy_joules"] == pytest.approx(m["energy_sensing"] + m["energy_compute"] + m["energy_motion"])
-    for name in ("oracle", "random"):  # the bounds on the agents' own episodes (room_0 here)
-        assert [e["episode_id"] for e in json.loads((results / "baselines" / f"{name}.json").read_text())["episodes"]] == ids
+    for name in ("oracle", "random"):  # the bounds on the agents' own episodes (room_0 here), scenes named
+        bound = json.loads((results / "baselines" / f"{name}.json").read_text())
+        assert [e["episode_id"] for e in bound["episodes"]] == ids and bound["scenes"] == {"room_0": len(ids)}
     readme = (results / "README.md").read_text()
     rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in readme.splitlines() if line.startswith("| ")}
     for label in ("AudioPointGoal-Sparse, learned", "AudioPointGoal-Sparse, energy-constrained (mjav)"):

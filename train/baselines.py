@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from mjav.rl.evaluation import evaluate, mean_metrics, sensor_modality
+from mjav.rl.evaluation import evaluate, mean_metrics, scene_counts, sensor_modality
 
 
 def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") -> dict[str, Any]:
@@ -36,6 +36,9 @@ def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") 
         keys = list(env.observation_spec())
     finally:
         env.close()
+    for r in results:  # as evaluate() names them: the scene is the episode id's first field
+        r.setdefault("scene", str(r["episode_id"]).split(":")[0])
     return {"task": e["task"], "agent": "geodesic oracle (privileged map)", "checkpoint": None, "split": split,
             "num_episodes": len(results), "deterministic": True, "sensor_modality": sensor_modality(keys),
-            "seconds": round(time.perf_counter() - t0, 1), "mean": mean_metrics(results), "episodes": results}
+            "seconds": round(time.perf_counter() - t0, 1), "scenes": scene_counts(results),
+            "mean": mean_metrics(results), "episodes": results}
