@@ -82,3 +82,25 @@ def test_initial_probs_set_the_untrained_policy() -> None:
     for bad in ([0.5, 0.5], [1, 0, 1, 1], [1, float("nan"), 1, 1]):
         with pytest.raises(ValueError, match="initial_probs must be 4 positive"):
             CategoricalDistribution(4, initial_probs=bad)
+
+
+def test_the_depth_requesting_agents_start_from_the_request_prior() -> None:
+    """The scheduled and constrained presets' untrained policies move uniformly, as every agent's do, and
+    request depth on 10% of steps (a uniform start requests it on half and learned to stop at once)."""
+    from mjav.rl.config import build_config
+    from mjav.rl.presets import AGENTS
+
+    torch.manual_seed(0)
+    for agent in AGENTS:
+        probs = build_config(agent, "full", [])["runner"]["actor"]["distribution_cfg"]["initial_probs"]
+        if "scheduled" not in AGENTS[agent]["env"]["task"]:
+            assert probs is None, agent  # four actions, uniform
+            continue
+        head = torch.nn.Linear(32, 8)
+        CategoricalDistribution(8, initial_probs=probs).init_mlp_weights(head)
+        dist = CategoricalDistribution(8)
+        dist.update(head(torch.randn(512, 32)))
+        p = dist.mean.mean(0)
+        motion = p[:4] + p[4:]
+        assert torch.allclose(motion, torch.full((4,), 0.25), atol=0.01), (agent, motion)
+        assert p[4:].sum().item() == pytest.approx(0.1, abs=0.01), (agent, p)

@@ -8,6 +8,20 @@ from __future__ import annotations
 
 from typing import Any
 
+from mjav.suite.navigation import NUM_MOTIONS
+
+#: The depth-requesting agents' untrained policy requests depth on this share of steps (its motion is
+#: uniform, as every agent's is). From a uniform start over all 8 actions (depth on half the steps, -0.3
+#: each) the campaign's scheduled agent learned within 20 iterations to stop after 2-3 steps and was
+#: still there 118 iterations (283k frames) later; from 10% its episodes grew from 3 to 11 steps
+#: between iterations 50 and 90, its return from 0.14 to 0.56 (docs/campaign.md, "The scheduled
+#: agent's early stop").
+INITIAL_REQUEST_RATE = 0.1
+#: ``initial_probs`` of the 8 scheduled actions: motions 0-3, then the same with depth requested
+SCHEDULED_PRIOR = ([(1 - INITIAL_REQUEST_RATE) / NUM_MOTIONS] * NUM_MOTIONS
+                   + [INITIAL_REQUEST_RATE / NUM_MOTIONS] * NUM_MOTIONS)
+_REQUEST_PRIOR = {"runner": {"actor": {"distribution_cfg": {"initial_probs": SCHEDULED_PRIOR}}}}
+
 #: agent name -> config overlay (the reference paper's Tables 1 and 2)
 AGENTS: dict[str, dict[str, Any]] = {
     "pointgoal": {"env": {"task": "pointgoal"}},
@@ -15,13 +29,14 @@ AGENTS: dict[str, dict[str, Any]] = {
     "audiopointgoal": {"env": {"task": "audiopointgoal"}},
     "sparse_t2": {"env": {"task": "audiopointgoal_sparse", "task_kwargs": {"depth_period": 2}}},
     "sparse_t5": {"env": {"task": "audiopointgoal_sparse", "task_kwargs": {"depth_period": 5}}},
-    "scheduled": {"env": {"task": "audiopointgoal_scheduled"}},
+    "scheduled": {"env": {"task": "audiopointgoal_scheduled"}, **_REQUEST_PRIOR},
     # The scheduled agent with an adaptive price on depth energy instead of the fixed -0.3 penalty:
     # reward - lambda * step energy, lambda raised by dual ascent while episodes overspend the budget.
     "constrained": {
         "env": {"task": "audiopointgoal_scheduled", "task_kwargs": {"depth_penalty": 0.0}},
         "constraint": {"budget_joules": 100.0, "energy_metric": "energy_depth", "lambda_init": 0.0,
                        "lambda_lr": 0.05, "lambda_max": 10.0},
+        **_REQUEST_PRIOR,  # the same start as the scheduled agent's, so the two compare
     },
 }
 
