@@ -12,7 +12,8 @@ An untrained policy acts uniformly: it stops within a few steps (episode resets 
 simulation) and requests depth on half of its steps. By default (``--prior trained``) the network
 starts instead from an action prior like a trained agent's, through the categorical distribution's
 ``initial_probs``: 2% stop, 60% forward, 19% each turn, depth requested on 25% of steps (scheduled
-agent). ``--prior uniform`` measures the untrained policy as it is.
+agent). ``--prior uniform`` measures a uniform untrained policy (not the scheduling presets' own start,
+which requests depth on 10% of steps).
 """
 from __future__ import annotations
 
@@ -130,8 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         for n in args.num_envs:
             overrides = [f"env.scenes=[{args.scene}]", f"env.num_envs={n}",
                          f"runner.num_steps_per_env={args.steps_per_env}", *args.overrides]
-            if args.prior == "trained":
-                overrides.append(f"runner.actor.distribution_cfg.initial_probs={[round(x, 5) for x in action_prior(preset)]}")
+            prior = [round(x, 5) for x in action_prior(preset)] if args.prior == "trained" else None
+            overrides.append(f"runner.actor.distribution_cfg.initial_probs={'null' if prior is None else prior}")
             if args.workers:
                 overrides.append(f"env.num_workers={args.workers}")
             r = run(preset, overrides, args.iterations)
