@@ -1,8 +1,10 @@
 """Shared fixtures: small hand-built scenes with known geometry, and a private cache folder."""
 from __future__ import annotations
 
+import importlib.util
 import os
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,16 @@ import pytest
 os.environ.setdefault("MJAV_CACHE", tempfile.mkdtemp(prefix="mjav-test-cache-"))
 
 from mjav.scenes.scene import Scene, box_mesh  # noqa: E402
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def load_script(name: str):
+    """``scripts/<name>.py`` as a module (the scripts are not a package; tests call their functions)."""
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def boxes_scene(boxes, name: str = "test_scene", height: float = 2.5) -> Scene:

@@ -308,12 +308,11 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
         quoted = " ".join(found.group(1).split())
         assert quoted == want, f"README.md 'Where it stands' quotes {quoted!r} for {agent}; {path} says '{want}'"
     # and every shipped test evaluation: its success and SPL, and how its episodes ended (scripts/stop_distances.py)
-    import importlib.util
     import json
 
-    spec = importlib.util.spec_from_file_location("stop_distances", root / "scripts" / "stop_distances.py")
-    stops = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(stops)
+    from conftest import load_script
+
+    stops = load_script("stop_distances")
     shipped: set[str] = set()
     for path in sorted((root / "docs" / "results" / "reference").glob("*/eval_test.json")):
         agent, report = path.parent.name, json.loads(path.read_text())

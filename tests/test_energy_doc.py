@@ -1,20 +1,18 @@
 """docs/energy.md's worked example is generated from the environment's own robot and policy, and kept current."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
+
+from conftest import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("energy_example", ROOT / "scripts" / "energy_example.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("energy_example")
 
 
 def test_doc_worked_example_matches_the_environment(example) -> None:

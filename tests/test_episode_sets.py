@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import gzip
-import importlib.util
 import json
 import re
 from collections import Counter
@@ -20,14 +19,11 @@ from mjav.scenes.generator import GENERATOR_VERSION
 from mjav.suite import episode_source
 from mjav.suite.physics import scene_bundle
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("make_episode_sets", ROOT / "scripts" / "make_episode_sets.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("make_episode_sets")
 
 
 @pytest.mark.parametrize("split", ["val", "test"])

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import load_script
+
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
@@ -16,12 +18,7 @@ AUDIO_TOY = ["env.task_kwargs.receiver_spacing=1.5", "env.task_kwargs.num_goals=
 
 def _load_runner():
     """``scripts/run_notebooks.py``: the one place that knows how to execute a notebook headless."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("run_notebooks", NOTEBOOKS.parent / "scripts" / "run_notebooks.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("run_notebooks")
 
 
 @pytest.fixture(scope="module")

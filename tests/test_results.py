@@ -8,6 +8,8 @@ import pytest
 from mjav.results import (ResultsFormatError, load_report, load_reports, mean_of_episodes, pareto_front,
                           pooled_rates, report_from_dict, table1, table2)
 
+from conftest import load_script
+
 SHIPPED = Path(__file__).resolve().parent.parent / "notebooks" / "results"
 
 
@@ -123,12 +125,7 @@ def test_shipped_results_are_consistent():
 def test_shipped_results_match_the_current_code():
     """Rerun the first episodes of one shipped pair: a change that moves the numbers fails here until
     ``python scripts/regenerate.py --only notebook-results`` is rerun and committed."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_notebook_results",
-                                                  SHIPPED.parent.parent / "scripts" / "make_notebook_results.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("make_notebook_results")
     shipped = json.loads((SHIPPED / "pointgoal_stumbling.json").read_text())
     fresh = script.run("pointgoal_stumbling", shipped["scene"], 3, shipped["split"], 0)
     for old, new in zip(shipped["episodes"][:3], fresh["episodes"]):

@@ -1,19 +1,11 @@
 """The run-inspection scripts docs/campaign.md quotes work on a real (tiny) run folder."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from conftest import load_script
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +19,7 @@ def tiny_run(tmp_path_factory) -> Path:
 
 
 def test_compare_runs_lines_up_two_runs_by_iteration(tiny_run, capsys):
-    compare = _script("compare_runs")
+    compare = load_script("compare_runs")
     scalars = compare.read_scalars(tiny_run)
     assert sorted(scalars["Loss/entropy"]) == [0, 1]  # one value per iteration
     compare.main([str(tiny_run), str(tiny_run), "--window", "1"])
@@ -39,20 +31,20 @@ def test_compare_runs_lines_up_two_runs_by_iteration(tiny_run, capsys):
 
 
 def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
-    probs, dist = _script("probe_actions").probe(tiny_run, envs=1, steps=5)
+    probs, dist = load_script("probe_actions").probe(tiny_run, envs=1, steps=5)
     assert probs.shape == (5, 4) and dist.shape == (5,)
     assert abs(probs.sum(1) - 1).max() < 1e-5 and (dist >= 0).all()
 
 
 def test_compare_runs_names_a_folder_without_logs(tmp_path):
     with pytest.raises(SystemExit, match="no tensorboard event files"):
-        _script("compare_runs").read_scalars(tmp_path)
+        load_script("compare_runs").read_scalars(tmp_path)
 
 
 def test_measure_worker_memory_prints_the_memory_of_its_envs(capsys):
     import json
 
-    _script("measure_worker_memory").main(["--task", "pointgoal", "--envs", "2", "--scenes", "1", "--steps", "1"])
+    load_script("measure_worker_memory").main(["--task", "pointgoal", "--envs", "2", "--scenes", "1", "--steps", "1"])
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     # >=: in a test process that already holds these scenes the envs may fit in memory it has
     assert row["envs"] == 2 and row["scenes"] == 1 and row["resident_mb"] >= row["start_mb"] > 0
@@ -61,7 +53,7 @@ def test_measure_worker_memory_prints_the_memory_of_its_envs(capsys):
 def test_stop_distances_sorts_episodes_by_how_they_ended(tmp_path, capsys):
     import json
 
-    stops = _script("stop_distances")
+    stops = load_script("stop_distances")
     def ep(d, steps, scene="a"):
         return {"distance_to_goal": d, "num_steps": steps, "success": float(d <= 0.2 and steps < 500), "spl": 0.5,
                 "scene": scene, "geodesic_start": 4.0, "path_length": 5.0}
