@@ -32,8 +32,8 @@ def summary(report: dict, radius: float, max_steps: int) -> dict:
     for e, n in zip(eps, near):
         scene = e.get("scene") or str(e.get("episode_id", "?")).split(":")[0]  # the oracle's episodes: id only
         scenes[scene] = scenes.get(scene, 0) + int(n)
-    # what success and SPL would have been with this radius (the report's own at the protocol's 0.2 m)
     inside = stopped & (dist <= radius)
+    # what success and SPL would have been with this radius (the report's own at the protocol's 0.2 m)
     geodesic = np.array([float(e["geodesic_start"]) for e in eps])
     path = np.array([float(e["path_length"]) for e in eps])
     spl_at_radius = inside * geodesic / np.maximum(np.maximum(path, geodesic), 1e-9)
@@ -41,7 +41,7 @@ def summary(report: dict, radius: float, max_steps: int) -> dict:
         "success_at_radius": float(inside.mean()), "spl_at_radius": float(spl_at_radius.mean()),
         "episodes": len(eps), "success": float(np.mean([e["success"] for e in eps])),
         "spl": float(np.mean([e["spl"] for e in eps])),
-        "inside": int((stopped & (dist <= radius)).sum()), "near_miss": int(near.sum()),
+        "inside": int(inside.sum()), "near_miss": int(near.sum()),
         "farther": int((stopped & (dist > radius + 0.1)).sum()), "out_of_steps": int((~stopped).sum()),
         "histogram": np.histogram(dist[stopped], bins=BINS)[0].tolist(), "near_miss_by_scene": scenes,
     }
