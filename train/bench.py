@@ -37,11 +37,11 @@ DEPTH_REQUEST_RATE = 0.25
 
 def action_prior(preset: str) -> list[float]:
     """The benchmark's initial action probabilities for an agent preset (8 actions when it schedules depth)."""
-    from mjav.rl.presets import AGENTS
+    from mjav.rl.presets import AGENTS, scheduled_prior
 
     if "scheduled" not in AGENTS[preset]["env"]["task"]:
         return list(MOTION_PRIOR)
-    return [p * (1 - DEPTH_REQUEST_RATE) for p in MOTION_PRIOR] + [p * DEPTH_REQUEST_RATE for p in MOTION_PRIOR]
+    return scheduled_prior(MOTION_PRIOR, DEPTH_REQUEST_RATE)
 
 
 def _timed(obj, name: str, acc: dict, key: str) -> None:

@@ -17,9 +17,15 @@ from mjav.suite.navigation import NUM_MOTIONS
 #: between iterations 50 and 90, its return from 0.14 to 0.56 (docs/campaign.md, "The scheduled
 #: agent's early stop").
 INITIAL_REQUEST_RATE = 0.1
-#: ``initial_probs`` of the 8 scheduled actions: motions 0-3, then the same with depth requested
-SCHEDULED_PRIOR = ([(1 - INITIAL_REQUEST_RATE) / NUM_MOTIONS] * NUM_MOTIONS
-                   + [INITIAL_REQUEST_RATE / NUM_MOTIONS] * NUM_MOTIONS)
+
+
+def scheduled_prior(motion: list[float], request_rate: float) -> list[float]:
+    """``initial_probs`` of the 8 scheduled actions (motions 0-3, then the same with depth requested):
+    ``motion`` (one probability per motion) split between asking for depth (``request_rate``) and not."""
+    return [p * (1 - request_rate) for p in motion] + [p * request_rate for p in motion]
+
+
+SCHEDULED_PRIOR = scheduled_prior([1 / NUM_MOTIONS] * NUM_MOTIONS, INITIAL_REQUEST_RATE)
 _REQUEST_PRIOR = {"runner": {"actor": {"distribution_cfg": {"initial_probs": SCHEDULED_PRIOR}}}}
 
 #: agent name -> config overlay (the reference paper's Tables 1 and 2)
