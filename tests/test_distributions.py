@@ -88,12 +88,12 @@ def test_the_depth_requesting_agents_start_from_the_request_prior() -> None:
     """The scheduled and constrained presets' untrained policies move uniformly, as every agent's do, and
     request depth on 10% of steps (a uniform start requests it on half and learned to stop at once)."""
     from mjav.rl.config import build_config
-    from mjav.rl.presets import AGENTS
+    from mjav.rl.presets import AGENTS, schedules_depth
 
     torch.manual_seed(0)
     for agent in AGENTS:
         probs = build_config(agent, "full", [])["runner"]["actor"]["distribution_cfg"]["initial_probs"]
-        if "scheduled" not in AGENTS[agent]["env"]["task"]:
+        if not schedules_depth(agent):
             assert probs is None, agent  # four actions, uniform
             continue
         head = torch.nn.Linear(32, 8)

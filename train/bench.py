@@ -37,9 +37,9 @@ DEPTH_REQUEST_RATE = 0.25
 
 def action_prior(preset: str) -> list[float]:
     """The benchmark's initial action probabilities for an agent preset (8 actions when it schedules depth)."""
-    from mjav.rl.presets import AGENTS, scheduled_prior
+    from mjav.rl.presets import scheduled_prior, schedules_depth
 
-    if "scheduled" not in AGENTS[preset]["env"]["task"]:
+    if not schedules_depth(preset):
         return list(MOTION_PRIOR)
     return scheduled_prior(MOTION_PRIOR, DEPTH_REQUEST_RATE)
 

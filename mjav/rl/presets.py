@@ -25,6 +25,13 @@ def scheduled_prior(motion: list[float], request_rate: float) -> list[float]:
     return [p * (1 - request_rate) for p in motion] + [p * request_rate for p in motion]
 
 
+def schedules_depth(agent: str) -> bool:
+    """Whether agent preset ``agent`` runs a task tagged ``scheduled`` (8 actions: it requests depth itself)."""
+    from mjav.suite.navigation_tasks import TASKS
+
+    return AGENTS[agent]["env"]["task"] in TASKS.tagged("scheduled")
+
+
 SCHEDULED_PRIOR = scheduled_prior([1 / NUM_MOTIONS] * NUM_MOTIONS, INITIAL_REQUEST_RATE)
 _REQUEST_PRIOR = {"runner": {"actor": {"distribution_cfg": {"initial_probs": SCHEDULED_PRIOR}}}}
 
