@@ -7,6 +7,7 @@ import pytest
 import torch
 
 campaign_mod = pytest.importorskip("train.campaign")
+from train.shipped_weights import export_weights, milestone_weights  # noqa: E402
 
 #: the smallest run of the protocol: one scene, 2 envs x 8 steps (16 frames an iteration) in 2 mini-batches, tiny nets
 TOY = ["env.scenes=[room_0]", "env.num_envs=2", "env.num_workers=1", "runner.num_steps_per_env=8",
@@ -167,16 +168,16 @@ def test_the_export_keeps_the_multiplier_and_a_half_export_is_refused(tmp_path):
     c = campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("constrained",))
     out = c.out_dir("constrained")
     out.mkdir(parents=True)
-    campaign_mod.export_weights(ckpt, out, 64)
-    init = c._milestone_weights("constrained")
+    export_weights(ckpt, out, 64)
+    init = milestone_weights(out)
     assert init["frames"] == 64 and init["iter"] == 3 and init["infos"]["env_state"] == {"lambda": 0.7}
     assert init["actor_state_dict"]["w"].dtype == torch.float32
 
     torch.save({"actor_state_dict": {"w": torch.ones(2)}, "critic_state_dict": {"v": torch.ones(1)}, "iter": 7}, ckpt)
-    campaign_mod.export_weights(ckpt, tmp_path, 128)  # only the new policy.pt reaches the results folder:
+    export_weights(ckpt, tmp_path, 128)  # only the new policy.pt reaches the results folder:
     (out / "policy.pt").write_bytes((tmp_path / "policy.pt").read_bytes())
     with pytest.raises(campaign_mod.ConfigError, match="policy.pt is of iteration 7 and critic.pt of 3"):
-        c._milestone_weights("constrained")
+        milestone_weights(out)
 
 
 def _cell_ok(cell: str) -> bool:

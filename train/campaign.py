@@ -31,8 +31,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from mjav.cache import atomic_file, atomic_write_bytes
 from mjav.envs.vec import EnvWorkerError
 from mjav.paths import cache_dir
@@ -41,6 +39,7 @@ from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.reference_tables import read_curve, read_report
+from train.shipped_weights import export_weights, milestone_weights, shipped_frames
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -146,7 +145,7 @@ class Campaign:
         if done > 0:
             self.check_drift(agent, cfg, run_dir)
         else:
-            init = self._milestone_weights(agent)
+            init = milestone_weights(self.out_dir(agent))
             if init is not None:
                 self.check_drift(agent, cfg, self.out_dir(agent))
                 done = int(init["frames"])
@@ -241,7 +240,7 @@ class Campaign:
         if ckpt is not None:
             export_weights(ckpt, out, frames)
             atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
-        elif self._shipped_frames(agent) != frames:  # no run folder: only the committed weights of these frames
+        elif shipped_frames(self.out_dir(agent)) != frames:  # no run folder: only the committed weights of these frames
             raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} and no committed policy.pt of "
                               f"{frames:,} frames in {out}")
         report = self._evaluate(agent, "test", self.test_episodes, out / "policy.pt")
@@ -256,26 +255,6 @@ class Campaign:
         m = report["mean"]
         self.log(f"campaign: {agent} at {frames:,} frames: test success {m['success']:.3f}, SPL {m['spl']:.3f} "
                  f"({report['num_episodes']} episodes) -> {out}")
-
-    def _shipped_frames(self, agent: str) -> int | None:
-        """Frames of the committed ``policy.pt`` (None without one)."""
-        path = self.out_dir(agent) / "policy.pt"
-        return int(torch.load(path, map_location="cpu", weights_only=True)["frames"]) if path.exists() else None
-
-    def _milestone_weights(self, agent: str) -> dict | None:
-        """The committed actor and critic weights of the agent's last milestone, as float32 state dicts."""
-        out = self.out_dir(agent)
-        if not (out / "policy.pt").exists() or not (out / "critic.pt").exists():
-            return None
-        actor = torch.load(out / "policy.pt", map_location="cpu", weights_only=True)
-        critic = torch.load(out / "critic.pt", map_location="cpu", weights_only=True)
-        if int(actor["iter"]) != int(critic["iter"]):
-            raise ConfigError(f"{agent}: {out}/policy.pt is of iteration {int(actor['iter'])} and critic.pt of "
-                              f"{int(critic['iter'])} (an export cut short); restore both from the same commit")
-        return {"frames": int(actor["frames"]), "iter": int(actor["iter"]),
-                "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
-                "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()},
-                "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
 
     def baselines(self) -> None:
         """The geodesic oracle and the random policy on the test episodes (once per episode count)."""
@@ -313,7 +292,7 @@ class Campaign:
                 trained = f"{self.frames_done(agent, cfg):,}"
             except ConfigError as exc:
                 trained = f"waiting ({exc})"
-            committed = self._shipped_frames(agent) if trained == "0" else None
+            committed = shipped_frames(self.out_dir(agent)) if trained == "0" else None
             if committed is not None:  # a new machine: not from scratch
                 trained = f"0 (continues from the committed weights at {committed:,})"
             curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
@@ -324,28 +303,6 @@ class Campaign:
 
 def _log(line: str) -> None:
     print(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {line}", flush=True)
-
-
-def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
-    """Write the actor (``policy.pt``) and the critic (``critic.pt``) of a checkpoint in fp16.
-
-    ``critic.pt`` also keeps the env wrapper's state (the constrained agent's Lagrange multiplier), so a
-    run continued from it on another machine does not restart the price of energy at ``lambda_init``.
-
-    ``policy.pt`` is a checkpoint ``mjav-eval``, ``mjav.video --policy`` and ``CheckpointPolicy`` load
-    (with ``config.yaml`` beside it); both load with ``torch.load(..., weights_only=True)``.
-    """
-    from mjav.rl.checkpoints import load_checkpoint
-
-    state = load_checkpoint(str(checkpoint))
-    half = lambda sd: {k: (v.half() if v.is_floating_point() else v) for k, v in sd.items()}  # noqa: E731
-    env_state = (state.get("infos") or {}).get("env_state")
-    for name, key in (("policy.pt", "actor_state_dict"), ("critic.pt", "critic_state_dict")):
-        payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
-        if name == "critic.pt" and env_state is not None:
-            payload["env_state"] = env_state  # the constrained agent's multiplier, for continuing the run
-        with atomic_file(out / name) as tmp:
-            torch.save(payload, tmp)
 
 
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:

@@ -22,7 +22,7 @@ from mjav.errors import MjavError
 CHECKPOINT_NAME = re.compile(r"^model_(\d+)\.pt$")
 #: Temporary files of saves that never finished (the process was killed inside ``atomic_file``).
 STALE_TEMPORARY = re.compile(r"^\.(model_\d+\.pt|config\.yaml)\..+\.tmp$")
-#: The exported actor of a results folder (``train.campaign.export_weights``), with ``config.yaml`` beside it.
+#: The exported actor of a results folder (``train.shipped_weights.export_weights``), with ``config.yaml`` beside it.
 EXPORTED_POLICY = "policy.pt"
 #: Test hook: seconds to sleep after each chunk ``torch.save`` writes, so a test can kill inside a save.
 PAUSE_ENV = "MJAV_TEST_SAVE_PAUSE"

@@ -1,0 +1,58 @@
+"""The weights a results folder ships at a milestone: the actor (``policy.pt``) and critic (``critic.pt``), fp16.
+
+The campaign writes them from a run's checkpoint (:func:`export_weights`) and, on a machine without the
+run folder, continues the agent from them with a fresh optimizer (:func:`milestone_weights`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from mjav.cache import atomic_file
+from mjav.rl.config import ConfigError
+
+
+def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
+    """Write the actor (``policy.pt``) and the critic (``critic.pt``) of a checkpoint in fp16.
+
+    ``critic.pt`` also keeps the env wrapper's state (the constrained agent's Lagrange multiplier), so a
+    run continued from it on another machine does not restart the price of energy at ``lambda_init``.
+
+    ``policy.pt`` is a checkpoint ``mjav-eval``, ``mjav.video --policy`` and ``CheckpointPolicy`` load
+    (with ``config.yaml`` beside it); both load with ``torch.load(..., weights_only=True)``.
+    """
+    from mjav.rl.checkpoints import load_checkpoint
+
+    state = load_checkpoint(str(checkpoint))
+    half = lambda sd: {k: (v.half() if v.is_floating_point() else v) for k, v in sd.items()}  # noqa: E731
+    env_state = (state.get("infos") or {}).get("env_state")
+    for name, key in (("policy.pt", "actor_state_dict"), ("critic.pt", "critic_state_dict")):
+        payload = {key: half(state[key]), "frames": int(frames), "iter": int(state["iter"])}
+        if name == "critic.pt" and env_state is not None:
+            payload["env_state"] = env_state  # the constrained agent's multiplier, for continuing the run
+        with atomic_file(out / name) as tmp:
+            torch.save(payload, tmp)
+
+
+def shipped_frames(out: Path) -> int | None:
+    """Frames of the ``policy.pt`` committed in results folder ``out`` (None without one)."""
+    path = Path(out) / "policy.pt"
+    return int(torch.load(path, map_location="cpu", weights_only=True)["frames"]) if path.exists() else None
+
+
+def milestone_weights(out: Path) -> dict | None:
+    """The actor and critic weights committed in results folder ``out``, as float32 state dicts in the
+    form ``mjav.rl.training.train(initial_weights=...)`` takes (None unless both files are there)."""
+    out = Path(out)
+    if not (out / "policy.pt").exists() or not (out / "critic.pt").exists():
+        return None
+    actor = torch.load(out / "policy.pt", map_location="cpu", weights_only=True)
+    critic = torch.load(out / "critic.pt", map_location="cpu", weights_only=True)
+    if int(actor["iter"]) != int(critic["iter"]):
+        raise ConfigError(f"{out.name}: {out}/policy.pt is of iteration {int(actor['iter'])} and critic.pt of "
+                          f"{int(critic['iter'])} (an export cut short); restore both from the same commit")
+    return {"frames": int(actor["frames"]), "iter": int(actor["iter"]),
+            "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
+            "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()},
+            "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
