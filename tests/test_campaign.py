@@ -294,7 +294,7 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     root = Path(__file__).resolve().parent.parent
     readme = root.joinpath("README.md").read_text()
     status = readme[readme.index("Where it stands"):]
-    status = status[:status.index("\n\n")]
+    status = status[:status.index("\n#")]  # its paragraphs, up to the next heading
     curves = sorted((root / "docs" / "results" / "reference").glob("*/curve.csv"))
     for path in curves:
         agent, rows = path.parent.name, read_curve(path)
