@@ -5,8 +5,11 @@
 Loads the newest readable checkpoint of a run folder (or a checkpoint file with config.yaml beside
 it), plays ``--steps`` steps in ``--envs`` val envs with its stochastic policy, and prints the mean
 probability of each action, the stop probability's quantiles, and the stop probability by distance
-to the goal (from the ``pointgoal`` observation). docs/campaign.md used it to tell whether an agent
-that stops early does so everywhere (a flat, entropy-held stop probability) or in chosen states.
+to the goal (from the ``pointgoal`` observation). For an 8-action agent (it schedules depth) the stop
+probability is that of both actions that end the episode: stop, and stop with a depth request.
+docs/campaign.md used it to tell whether an agent that stops early does so everywhere (a flat,
+entropy-held stop probability) or in chosen states, and how long an episode far from the goal lasts
+on the stop probability alone.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from mjav.rl.checkpoints import newest_readable  # noqa: E402
 from mjav.rl.config import load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
+from mjav.suite.navigation import NUM_MOTIONS, STOP  # noqa: E402
 
 
 def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -53,6 +57,14 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(probs), (np.concatenate(dist) if dist else np.full(len(probs) * envs, np.nan))
 
 
+def stop_probability(probs: np.ndarray) -> np.ndarray:
+    """Per observation, the probability of ending the episode: the stop action, plus stop with a depth
+    request for an agent of 2 x ``NUM_MOTIONS`` actions (actions ``NUM_MOTIONS``.. repeat the motions)."""
+    if probs.shape[1] == 2 * NUM_MOTIONS:
+        return probs[:, STOP] + probs[:, NUM_MOTIONS + STOP]
+    return probs[:, STOP]
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("run", type=Path)
@@ -62,15 +74,22 @@ def main(argv: list[str] | None = None) -> None:
     probs, dist = probe(args.run, args.envs, args.steps)
     means = ", ".join(f"{v:.3f}" for v in probs.mean(0))
     print(f"{len(probs)} observations; mean probability per action: {means}")
-    q = ", ".join(f"{v:.3f}" for v in np.quantile(probs[:, 0], [0.1, 0.5, 0.9]))
-    print(f"stop probability (action 0): mean {probs[:, 0].mean():.3f}, quantiles 10/50/90% {q}")
+    stop = stop_probability(probs)
+    what = "actions 0 and 4, stop with or without a depth request" if probs.shape[1] == 2 * NUM_MOTIONS else "action 0"
+    q = ", ".join(f"{v:.3f}" for v in np.quantile(stop, [0.1, 0.5, 0.9]))
+    print(f"stop probability ({what}): mean {stop.mean():.3f}, quantiles 10/50/90% {q}")
     # 0.2 m: the protocol's success distance (a stop inside it succeeds); 0.5 m: one forward step;
     # 0.2-0.3 m: the near misses (a stop there fails, and no single forward step lands inside 0.2 m)
     for lo, hi in ((0.0, 0.1), (0.1, 0.2), (0.2, 0.25), (0.25, 0.3), (0.3, 0.5), (0.5, 1.0), (1.0, 3.0),
                    (3.0, np.inf)):
         near = (dist >= lo) & (dist < hi)
         if near.any():
-            print(f"  goal {lo:g}-{hi:g} m away: stop probability {probs[near, 0].mean():.3f} ({near.sum()} observations)")
+            print(f"  goal {lo:g}-{hi:g} m away: stop probability {stop[near].mean():.3f} ({near.sum()} observations)")
+    far = dist >= 1.0
+    if far.any():  # what the stop probability alone does to an episode that is still far from the goal
+        p = stop[far].mean()
+        print(f"  beyond 1 m, at that mean stop probability an episode goes on for 50 more steps with probability "
+              f"{(1 - p) ** 50:.2f} (100: {(1 - p) ** 100:.2f})")
 
 
 if __name__ == "__main__":

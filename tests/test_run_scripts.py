@@ -36,6 +36,16 @@ def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
     assert abs(probs.sum(1) - 1).max() < 1e-5 and (dist >= 0).all()
 
 
+def test_probe_actions_counts_both_stops_of_a_depth_scheduling_agent():
+    import numpy as np
+
+    stop = load_script("probe_actions").stop_probability
+    four = np.array([[0.1, 0.5, 0.2, 0.2]])
+    eight = np.array([[0.1, 0.4, 0.1, 0.1, 0.2, 0.05, 0.03, 0.02]])  # 4 = stop with a depth request
+    assert stop(four).tolist() == [0.1]
+    assert stop(eight) == pytest.approx([0.3])
+
+
 def test_compare_runs_names_a_folder_without_logs(tmp_path):
     with pytest.raises(SystemExit, match="no tensorboard event files"):
         load_script("compare_runs").read_scalars(tmp_path)
