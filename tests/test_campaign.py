@@ -264,6 +264,25 @@ def test_a_campaign_for_some_agents_keeps_the_others_in_the_readme(tmp_path):
     readme = (tmp_path / "results" / "README.md").read_text()
     assert "| PointGoal | Depth | 64 | 0.500 [" in readme, readme
     assert "Agents evaluated: 1 of 7" in readme
+    _assert_rows_fit_their_headers(readme)
+
+
+def _assert_rows_fit_their_headers(readme: str) -> None:
+    """Every row of every table has as many cells as its header (else the paper's columns shift)."""
+    for table in readme.split("\n\n"):
+        rows = [line for line in table.splitlines() if line.startswith("|")]
+        if not rows:
+            continue
+        width = rows[0].count("|")
+        for row in rows[1:]:
+            assert row.count("|") == width, f"{row!r} has {row.count('|') - 1} cells, its header {width - 1}"
+
+
+def test_the_shipped_tables_have_a_cell_per_column():
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference" / "README.md"
+    _assert_rows_fit_their_headers(readme.read_text())
 
 
 def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path, capsys):

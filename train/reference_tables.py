@@ -100,7 +100,7 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
         label, _, s, spl, rate = REFERENCE[a]
         r = done.get(a)
         if r is None:
-            cells = "not trained yet | | | | | |"
+            cells = " | ".join(("not trained yet",) + ("",) * 5)  # frames, success, SPL, 2 rates, energy
         else:
             request, on = _rates(r)
             energy = (f"{_mean(r, 'energy_joules')} ({_mean(r, 'energy_sensing')} / {_mean(r, 'energy_compute')} / "
