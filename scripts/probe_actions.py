@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     means = ", ".join(f"{v:.3f}" for v in probs.mean(0))
     print(f"{len(probs)} observations; mean probability per action: {means}")
     stop = stop_probability(probs)
-    what = "actions 0 and 4, stop with or without a depth request" if probs.shape[1] == 2 * NUM_MOTIONS else "action 0"
+    eight = probs.shape[1] == 2 * NUM_MOTIONS
+    what = f"actions {STOP} and {NUM_MOTIONS + STOP}: stop with or without a depth request" if eight else f"action {STOP}"
     q = ", ".join(f"{v:.3f}" for v in np.quantile(stop, [0.1, 0.5, 0.9]))
     print(f"stop probability ({what}): mean {stop.mean():.3f}, quantiles 10/50/90% {q}")
     # 0.2 m: the protocol's success distance (a stop inside it succeeds); 0.5 m: one forward step;
