@@ -26,7 +26,7 @@ from mjav.rl.checkpoints import newest_readable  # noqa: E402
 from mjav.rl.config import load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
-from mjav.suite.navigation import NUM_MOTIONS, STOP  # noqa: E402
+from mjav.suite.navigation import stop_actions  # noqa: E402
 
 
 def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -58,11 +58,9 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def stop_probability(probs: np.ndarray) -> np.ndarray:
-    """Per observation, the probability of ending the episode: the stop action, plus stop with a depth
-    request for an agent of 2 x ``NUM_MOTIONS`` actions (actions ``NUM_MOTIONS``.. repeat the motions)."""
-    if probs.shape[1] == 2 * NUM_MOTIONS:
-        return probs[:, STOP] + probs[:, NUM_MOTIONS + STOP]
-    return probs[:, STOP]
+    """Per observation, the probability of ending the episode: the sum over ``stop_actions`` (stop, and
+    for an agent that schedules depth also stop with a depth request)."""
+    return probs[:, list(stop_actions(probs.shape[1]))].sum(1)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -75,8 +73,9 @@ def main(argv: list[str] | None = None) -> None:
     means = ", ".join(f"{v:.3f}" for v in probs.mean(0))
     print(f"{len(probs)} observations; mean probability per action: {means}")
     stop = stop_probability(probs)
-    eight = probs.shape[1] == 2 * NUM_MOTIONS
-    what = f"actions {STOP} and {NUM_MOTIONS + STOP}: stop with or without a depth request" if eight else f"action {STOP}"
+    stops = stop_actions(probs.shape[1])
+    what = (f"actions {' and '.join(map(str, stops))}: stop with or without a depth request" if len(stops) > 1
+            else f"action {stops[0]}")
     q = ", ".join(f"{v:.3f}" for v in np.quantile(stop, [0.1, 0.5, 0.9]))
     print(f"stop probability ({what}): mean {stop.mean():.3f}, quantiles 10/50/90% {q}")
     # 0.2 m: the protocol's success distance (a stop inside it succeeds); 0.5 m: one forward step;

@@ -34,6 +34,13 @@ STOP, FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 NUM_MOTIONS = 4
 
 
+def stop_actions(num_actions: int) -> tuple[int, ...]:
+    """The actions of a task with ``num_actions`` actions that end the episode: those whose motion
+    (``action % NUM_MOTIONS``, as ``before_step`` reads it) is STOP; in a scheduled task that is stop
+    and stop with a depth request."""
+    return tuple(a for a in range(num_actions) if a % NUM_MOTIONS == STOP)
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """Reward constants (reference paper §3.1 values)."""
