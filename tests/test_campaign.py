@@ -180,6 +180,70 @@ def test_the_export_keeps_the_multiplier_and_a_half_export_is_refused(tmp_path):
         milestone_weights(out)
 
 
+def test_a_handoff_carries_a_run_in_progress_to_a_new_machine(tmp_path, monkeypatch):
+    """``--handoff`` commits a run between milestones; a machine without the run folder continues it from
+    there (not from the last milestone), moves the curve points of weights that are gone to
+    ``curve_lost.csv``, and the milestone's export removes the handoff. A handoff of a run whose training
+    ended before its evaluation is evaluated, not trained again."""
+    import shutil
+
+    from mjav.rl.budget import resolve_budget
+
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)
+    lines: list[str] = []
+
+    def campaign(runs):
+        return campaign_mod.Campaign(64, tmp_path / runs, tmp_path / "results", agents=("pointgoal",),
+                                     milestones=(32, 64), curve_every=16, curve_episodes=2, test_episodes=3,
+                                     overrides=TOY, log=lines.append)
+
+    c = campaign("runs")
+    c.advance("pointgoal", 32)  # the first milestone: shipped weights at 32 frames
+    out, run_dir = c.out_dir("pointgoal"), c.run_dir("pointgoal")
+    cfg = resolve_budget({**c.config("pointgoal"), "frames": 48})
+    c._train(cfg, run_dir, None)  # on towards 64: the machine goes at 48
+    c.curve_point("pointgoal", cfg, 48)
+    assert c.handoff() == ["pointgoal"] and c.handoff() == []  # nothing new to hand off the second time
+    assert torch.load(out / "handoff" / "policy.pt", weights_only=True)["frames"] == 48
+    assert (out / "handoff" / "config.yaml").exists() and milestone_weights(out)["frames"] == 32
+    with open(out / "curve.csv") as f:  # a point the old machine measured after its handoff: its weights are gone
+        rows = list(csv.DictReader(f))
+    (out / "curve.csv").write_text((out / "curve.csv").read_text() + ",".join(
+        ["64", "0.999"] + list(rows[-1].values())[2:]) + "\n")
+    shutil.copytree(out, tmp_path / "milestone_32")  # for the second part below
+
+    lines.clear()
+    assert "trained 0 (continues from the committed weights at 48)" in campaign("fresh").status()
+    campaign("fresh").run()
+    assert any(f"no run folder in {tmp_path / 'fresh' / 'pointgoal'}; the committed weights at 48 frames "
+               f"({out / 'handoff'}): starting from them" in line for line in lines), lines
+    assert any("the curve points at 64 frames measured weights that are gone (training starts at 48)" in line
+               for line in lines), lines
+    assert not any("training 0 ->" in line or "training 32,000" in line for line in lines), lines
+    with open(out / "curve.csv") as f:
+        curve = {int(r["frames"]): r["success"] for r in csv.DictReader(f)}
+    with open(out / "curve_lost.csv") as f:
+        lost = list(csv.DictReader(f))
+    assert sorted(curve) == [16, 32, 48, 64] and curve[64] != "0.999", curve  # measured again, on the new run
+    assert [(r["frames"], r["success"]) for r in lost] == [("64", "0.999")] and lost[0]["set_aside"], lost
+    assert not (out / "handoff").exists() and json.loads((out / "eval_test.json").read_text())["frames"] == 64
+    report = json.loads((out / "eval_test.json").read_text())
+
+    # a run handed off after its training ended but before its test evaluation (the 32-frame milestone is
+    # the newest in the results folder again): the next machine evaluates the handed-off weights
+    for name in ("policy.pt", "critic.pt", "eval_test.json"):
+        (out / name).unlink()
+        if (tmp_path / "milestone_32" / name).exists():
+            shutil.copy(tmp_path / "milestone_32" / name, out / name)
+    assert campaign("fresh").handoff() == ["pointgoal"]
+    lines.clear()
+    campaign("third").run()
+    assert any("the committed weights at 64 frames" in line and "evaluating them again" in line for line in lines)
+    assert not any("training" in line for line in lines), lines
+    assert torch.load(out / "policy.pt", weights_only=True)["frames"] == 64 and not (out / "handoff").exists()
+    assert json.loads((out / "eval_test.json").read_text())["episodes"] == report["episodes"]
+
+
 def _cell_ok(cell: str) -> bool:
     """'mean [lo, hi]' with lo <= mean <= hi, all in [0, 1]."""
     mean, rest = cell.split(" [")
@@ -308,7 +372,7 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     import re
     from pathlib import Path
 
-    from train.reference_tables import read_curve
+    from train.curves import read_curve
 
     root = Path(__file__).resolve().parent.parent
     readme = root.joinpath("README.md").read_text()

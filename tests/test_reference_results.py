@@ -18,7 +18,7 @@ import torch
 
 from mjav.rl.config import apply_overrides, load_config
 from mjav.rl.evaluation import evaluate, mean_metrics
-from train.reference_tables import read_curve
+from train.curves import read_curve
 
 REFERENCE = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 SHIPPED = sorted(p.parent.name for p in REFERENCE.glob("*/eval_test.json"))

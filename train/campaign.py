@@ -3,6 +3,7 @@
     python -m train.campaign --frames 4M                 # run (or continue) the whole campaign
     python -m train.campaign --frames 4M --status        # where it stands; starts nothing
     nohup python -m train.campaign --frames 4M > campaign.log 2>&1 &
+    python -m train.campaign --frames 4M --handoff       # before a machine goes: runs in progress -> results
 
 For each milestone (half the budget, then the budget) and each agent in ``ORDER``, the campaign
 resumes the agent's run (or starts it), trains it to the milestone's frames in segments of
@@ -18,18 +19,19 @@ started again, it continues from the newest checkpoint that loads (a SIGTERM, Ct
 worker saves the last finished iteration first; a SIGKILL loses at most one save interval),
 skips curve points and evaluations already written, and never repeats a finished agent. Runs live
 outside the repository (``--runs-dir``, default the user cache). On a machine without the run
-folders it starts each agent from the weights of its last milestone in the results folder, with a
-fresh optimizer, and says so.
+folders it starts each agent from its newest weights in the results folder, with a fresh optimizer, and
+says so: those of its last milestone, or of a run in progress that an earlier machine handed off
+(``--handoff`` writes ``<agent>/handoff/``; commit it before the machine goes). Curve points beyond the
+frames training starts from measured weights that are gone; they move to ``curve_lost.csv``.
 """
 from __future__ import annotations
 
 import argparse
-import csv
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 from mjav.cache import atomic_file, atomic_write_bytes
 from mjav.envs.vec import EnvWorkerError
@@ -38,8 +40,9 @@ from mjav.rl.budget import frames_per_iteration, parse_frames, resolve_budget
 from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from train.drift import FOLLOWED_KEYS, config_drift, flat
-from train.reference_tables import read_curve, read_report
-from train.shipped_weights import export_weights, milestone_weights, shipped_frames
+from train.curves import CURVE_FIELDS, read_curve, set_aside_points_beyond, write_curve
+from train.reference_tables import read_report
+from train.shipped_weights import HANDOFF, committed_frames, committed_weights, export_weights, shipped_frames
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -56,8 +59,6 @@ PROTOCOL = ["env.num_envs=16", "runner.save_interval=25", "runner.log_interval=1
             "runner.actor.encoder_precision=auto",
             "runner.algorithm.num_mini_batches=4", "runner.actor.pointgoal_encoding=polar_log",
             "runner.algorithm.entropy_coef=0.02"]
-CURVE_FIELDS = ("frames", "success", "spl", "depth_request_rate", "depth_on_rate", "energy_joules",
-                "energy_sensing", "energy_compute", "energy_motion", "episodes", "seconds")
 #: exit code when an env worker died (killed, out of memory): restartable, unlike a config error (1)
 EXIT_WORKER_DIED = EnvWorkerError.exit_code
 #: what the one-line exit message of a stopped campaign says to do (a signal or a dead env worker)
@@ -141,18 +142,19 @@ class Campaign:
         fpi = frames_per_iteration(cfg)
         run_dir = self.run_dir(agent)
         done = self.frames_done(agent, cfg)
-        init = None
-        if done > 0:
-            self.check_drift(agent, cfg, run_dir)
+        folder, init = committed_weights(self.out_dir(agent))
+        if init is not None and init["frames"] > done:  # a new machine, or one whose run folder fell behind
+            self.check_drift(agent, cfg, folder)
+            where = f"no run folder in {run_dir}" if done == 0 else f"{run_dir} is at {done:,} frames"
+            done = int(init["frames"])
+            what = ("evaluating them again (no eval_test.json at that milestone)" if done >= target
+                    else "starting from them with a fresh optimizer")
+            self.log(f"campaign: {agent}: {where}; the committed weights at {done:,} frames ({folder}): {what}")
         else:
-            init = milestone_weights(self.out_dir(agent))
-            if init is not None:
-                self.check_drift(agent, cfg, self.out_dir(agent))
-                done = int(init["frames"])
-                what = ("evaluating them again (no eval_test.json at that milestone)" if done >= target
-                        else "starting from them with a fresh optimizer")
-                self.log(f"campaign: {agent}: no run folder in {run_dir}; the committed weights at {done:,} frames "
-                         f"({self.out_dir(agent)}): {what}")
+            init = None
+            if done > 0:
+                self.check_drift(agent, cfg, run_dir)
+        self.set_aside_lost_curve_points(agent, done)
         if init is None and done > 0 and (done >= target or done % self.curve_every < fpi):
             self.curve_point(agent, cfg, done)  # a run killed between training and its curve point
         while done < target:
@@ -237,12 +239,19 @@ class Campaign:
         out = self.out_dir(agent)
         out.mkdir(parents=True, exist_ok=True)
         ckpt, _ = self._newest(agent)
+        handoff = out / HANDOFF
         if ckpt is not None:
             export_weights(ckpt, out, frames)
             atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
-        elif shipped_frames(self.out_dir(agent)) != frames:  # no run folder: only the committed weights of these frames
+        elif shipped_frames(handoff) == frames:  # no run folder, a run handed off after its training ended
+            for name in ("policy.pt", "critic.pt", "config.yaml"):
+                atomic_write_bytes(out / name, (handoff / name).read_bytes())
+        elif shipped_frames(out) != frames:  # no run folder: only the committed weights of these frames
             raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} and no committed policy.pt of "
                               f"{frames:,} frames in {out}")
+        if (shipped_frames(handoff) or frames + 1) <= frames:  # the milestone's weights supersede the handoff
+            shutil.rmtree(handoff)
+            self.log(f"campaign: {agent}: removed {handoff} (the weights at {frames:,} frames supersede it)")
         report = self._evaluate(agent, "test", self.test_episodes, out / "policy.pt")
         report["frames"] = frames
         report["agent"] = agent
@@ -255,6 +264,41 @@ class Campaign:
         m = report["mean"]
         self.log(f"campaign: {agent} at {frames:,} frames: test success {m['success']:.3f}, SPL {m['spl']:.3f} "
                  f"({report['num_episodes']} episodes) -> {out}")
+
+    def handoff(self) -> list[str]:
+        """Write the weights of every run in progress (ahead of its committed weights, short of its next
+        evaluation) into ``<agent>/handoff/`` (actor and critic in fp16, and the config), so that a machine
+        without the run folders continues it from there; returns the agents handed off.
+
+        A milestone is hours of training away and a machine may not come back: without this, a run that
+        spans machines starts again from its last milestone (on 2026-12-17 a new machine lost sparse_t5's
+        900,000 frames, 1 h 32 min of training). The milestone's export removes the handoff again.
+        """
+        handed = []
+        for agent in self.agents:
+            ckpt, state = self._newest(agent)
+            if ckpt is None:
+                continue
+            frames = (int(state["iter"]) + 1) * frames_per_iteration(load_config(ckpt.parent / "config.yaml"))
+            out = self.out_dir(agent)
+            if frames <= max(committed_frames(out) or 0, self.evaluated_frames(agent)):
+                continue
+            export_weights(ckpt, out / HANDOFF, frames)
+            atomic_write_bytes(out / HANDOFF / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+            self.log(f"campaign: {agent}: handed off {frames:,} frames to {out / HANDOFF} (commit it; a machine "
+                     f"without {self.run_dir(agent)} continues from it)")
+            handed.append(agent)
+        return handed
+
+    def set_aside_lost_curve_points(self, agent: str, frames: int) -> None:
+        """The agent's curve points beyond ``frames``, where training starts from, measured weights that are
+        gone: they move to ``curve_lost.csv`` and the run's own points replace them (one line says which)."""
+        aside = self.out_dir(agent) / "curve_lost.csv"
+        lost = set_aside_points_beyond(frames, (self.out_dir(agent) / "curve.csv", self.run_dir(agent) / "curve.csv"),
+                                       aside)
+        if lost:
+            self.log(f"campaign: {agent}: the curve points at {', '.join(f'{f:,}' for f in lost)} frames measured "
+                     f"weights that are gone (training starts at {frames:,}): moved to {aside}")
 
     def baselines(self) -> None:
         """The geodesic oracle and the random policy on the test episodes (once per episode count)."""
@@ -292,7 +336,7 @@ class Campaign:
                 trained = f"{self.frames_done(agent, cfg):,}"
             except ConfigError as exc:
                 trained = f"waiting ({exc})"
-            committed = shipped_frames(self.out_dir(agent)) if trained == "0" else None
+            committed = committed_frames(self.out_dir(agent)) if trained == "0" else None
             if committed is not None:  # a new machine: not from scratch
                 trained = f"0 (continues from the committed weights at {committed:,})"
             curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
@@ -303,16 +347,6 @@ class Campaign:
 
 def _log(line: str) -> None:
     print(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {line}", flush=True)
-
-
-def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Write ``rows`` (sorted by frames) as ``curve.csv``, atomically."""
-    rows = sorted(rows, key=lambda r: int(r["frames"]))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_file(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -330,6 +364,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="config override for every agent (write down why: it must be the same for all)")
     p.add_argument("--status", action="store_true", help="print where the campaign stands and exit")
+    p.add_argument("--handoff", action="store_true",
+                   help="write the weights of the runs in progress into <agent>/handoff/ of the results folder and "
+                        "exit: commit them, and a machine without the run folders continues from there")
     return p
 
 
@@ -343,7 +380,10 @@ def main(argv: list[str] | None = None) -> int:
             tuple(parse_frames(m) for m in args.milestones) if args.milestones else None,
             parse_frames(args.curve_every), args.curve_episodes, args.test_episodes, args.overrides)
         print(campaign.status(), flush=True)
-        if not args.status:
+        if args.handoff:
+            handed = campaign.handoff()
+            print(f"train.campaign: handed off {', '.join(handed) or 'nothing (no run ahead of its committed weights)'}")
+        elif not args.status:
             with stop_on_signals():
                 campaign.run()
     except ConfigError as exc:

@@ -8,15 +8,14 @@ compute and motion, and the reference paper's numbers in their own columns. It a
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from mjav.results import bootstrap_interval, pooled_rates
+from train.curves import read_curve
 
 #: the reference paper's Tables 1 and 2: agent -> (task label, sensors, success, SPL, turn-on rate)
 REFERENCE = {
@@ -115,15 +114,6 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
     if plot_curves(results_dir, agents):
         lines += ["", "## SPL on val episodes against frames", "", "![SPL against frames](spl_vs_frames.png)"]
     return "\n".join(lines) + "\n"
-
-
-def read_curve(path: Path) -> list[dict[str, Any]]:
-    """The rows of a ``curve.csv`` (empty if there is none)."""
-    try:
-        with open(path, newline="") as f:
-            return list(csv.DictReader(f))
-    except FileNotFoundError:
-        return []
 
 
 def plot_curves(results_dir: Path, agents: tuple[str, ...]) -> bool:

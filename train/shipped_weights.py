@@ -1,7 +1,9 @@
-"""The weights a results folder ships at a milestone: the actor (``policy.pt``) and critic (``critic.pt``), fp16.
+"""The weights a results folder ships: the actor (``policy.pt``) and critic (``critic.pt``), fp16.
 
-The campaign writes them from a run's checkpoint (:func:`export_weights`) and, on a machine without the
-run folder, continues the agent from them with a fresh optimizer (:func:`milestone_weights`).
+The campaign writes them from a run's checkpoint (:func:`export_weights`) at each milestone, and into
+``<agent>/handoff/`` when a session hands a run in progress on (``--handoff``); on a machine without
+the run folder it continues the agent from the newer of the two with a fresh optimizer
+(:func:`committed_weights`).
 """
 from __future__ import annotations
 
@@ -11,6 +13,9 @@ import torch
 
 from mjav.cache import atomic_file
 from mjav.rl.config import ConfigError
+
+#: subfolder of an agent's results folder holding the weights of a run in progress (``--handoff``)
+HANDOFF = "handoff"
 
 
 def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
@@ -38,7 +43,14 @@ def export_weights(checkpoint: Path, out: Path, frames: int) -> None:
 def shipped_frames(out: Path) -> int | None:
     """Frames of the ``policy.pt`` committed in results folder ``out`` (None without one)."""
     path = Path(out) / "policy.pt"
-    return int(torch.load(path, map_location="cpu", weights_only=True)["frames"]) if path.exists() else None
+    # mmap: the tensors are not read for the one integer (8 ms instead of 30 ms for a 9.9 MB actor, cached)
+    return int(torch.load(path, map_location="cpu", weights_only=True, mmap=True)["frames"]) if path.exists() else None
+
+
+def committed_frames(out: Path) -> int | None:
+    """Frames of the newest weights committed in results folder ``out``, handoff or milestone (None without)."""
+    found = [f for f in (shipped_frames(Path(out) / HANDOFF), shipped_frames(out)) if f is not None]
+    return max(found, default=None)
 
 
 def milestone_weights(out: Path) -> dict | None:
@@ -56,3 +68,12 @@ def milestone_weights(out: Path) -> dict | None:
             "actor_state_dict": {k: v.float() for k, v in actor["actor_state_dict"].items()},
             "critic_state_dict": {k: v.float() for k, v in critic["critic_state_dict"].items()},
             "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
+
+
+def committed_weights(out: Path) -> tuple[Path | None, dict | None]:
+    """The newest weights committed in results folder ``out``: the handed-off run in progress
+    (``out/handoff``) or the milestone's, whichever has more frames, and the folder they are in
+    ((None, None) without either)."""
+    out = Path(out)
+    found = [(folder, w) for folder in (out / HANDOFF, out) if (w := milestone_weights(folder)) is not None]
+    return max(found, key=lambda fw: fw[1]["frames"], default=(None, None))
