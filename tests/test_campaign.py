@@ -230,15 +230,18 @@ def test_a_handoff_carries_a_run_in_progress_to_a_new_machine(tmp_path, monkeypa
     report = json.loads((out / "eval_test.json").read_text())
 
     # a run handed off after its training ended but before its test evaluation (the 32-frame milestone is
-    # the newest in the results folder again): the next machine evaluates the handed-off weights
+    # the newest in the results folder again), continued on the first machine, whose run folder stopped at
+    # 48 frames: it evaluates the handed-off weights, not its own older checkpoint, and trains nothing
     for name in ("policy.pt", "critic.pt", "eval_test.json"):
         (out / name).unlink()
         if (tmp_path / "milestone_32" / name).exists():
             shutil.copy(tmp_path / "milestone_32" / name, out / name)
     assert campaign("fresh").handoff() == ["pointgoal"]
+    assert "trained 48 (continues from the committed weights at 64)" in campaign("runs").status()
     lines.clear()
-    campaign("third").run()
-    assert any("the committed weights at 64 frames" in line and "evaluating them again" in line for line in lines)
+    campaign("runs").run()
+    assert any(f"{run_dir} is at 48 frames; the committed weights at 64 frames ({out / 'handoff'}): evaluating "
+               "them again" in line for line in lines), lines
     assert not any("training" in line for line in lines), lines
     assert torch.load(out / "policy.pt", weights_only=True)["frames"] == 64 and not (out / "handoff").exists()
     assert json.loads((out / "eval_test.json").read_text())["episodes"] == report["episodes"]

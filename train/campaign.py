@@ -238,18 +238,20 @@ class Campaign:
         ``eval_test.json`` episode for episode (the fp32 checkpoint's sampled actions differ)."""
         out = self.out_dir(agent)
         out.mkdir(parents=True, exist_ok=True)
-        ckpt, _ = self._newest(agent)
+        ckpt, state = self._newest(agent)
         handoff = out / HANDOFF
-        if ckpt is not None:
+        # the run's checkpoint only if it is these frames' (a run folder left behind by a handoff is not)
+        if ckpt is not None and (int(state["iter"]) + 1) * frames_per_iteration(cfg) == frames:
             export_weights(ckpt, out, frames)
             atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
         elif shipped_frames(handoff) == frames:  # no run folder, a run handed off after its training ended
             for name in ("policy.pt", "critic.pt", "config.yaml"):
                 atomic_write_bytes(out / name, (handoff / name).read_bytes())
         elif shipped_frames(out) != frames:  # no run folder: only the committed weights of these frames
-            raise ConfigError(f"{agent}: no checkpoint in {self.run_dir(agent)} and no committed policy.pt of "
-                              f"{frames:,} frames in {out}")
-        if (shipped_frames(handoff) or frames + 1) <= frames:  # the milestone's weights supersede the handoff
+            raise ConfigError(f"{agent}: no checkpoint of {frames:,} frames in {self.run_dir(agent)} and no "
+                              f"committed policy.pt of {frames:,} frames in {out}")
+        handed = shipped_frames(handoff)
+        if handed is not None and handed <= frames:  # the milestone's weights supersede the handoff
             shutil.rmtree(handoff)
             self.log(f"campaign: {agent}: removed {handoff} (the weights at {frames:,} frames supersede it)")
         report = self._evaluate(agent, "test", self.test_episodes, out / "policy.pt")
@@ -332,13 +334,13 @@ class Campaign:
                  f"runs in {self.runs_dir}, results in {self.results_dir}"]
         for agent in self.agents:
             try:
-                cfg = self.config(agent)
-                trained = f"{self.frames_done(agent, cfg):,}"
+                done = self.frames_done(agent, self.config(agent))
+                trained = f"{done:,}"
             except ConfigError as exc:
-                trained = f"waiting ({exc})"
-            committed = committed_frames(self.out_dir(agent)) if trained == "0" else None
-            if committed is not None:  # a new machine: not from scratch
-                trained = f"0 (continues from the committed weights at {committed:,})"
+                done, trained = None, f"waiting ({exc})"
+            committed = committed_frames(self.out_dir(agent)) if done is not None else None
+            if committed is not None and committed > done:  # a new machine (or a run folder left behind)
+                trained = f"{done:,} (continues from the committed weights at {committed:,})"
             curve = len(read_curve(self.out_dir(agent) / "curve.csv"))
             lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
                          f"curve points {curve}")
