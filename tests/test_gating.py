@@ -68,7 +68,7 @@ def test_request_rate_is_requests_per_action(open_room):
     assert m["depth_on_rate"] == 0.5  # observations 0 (forced) and 2 (requested) of the four read
 
 
-def test_observation_after_stop_is_not_rendered_nor_charged(open_room):
+def test_observation_after_stop_is_not_rendered_but_its_request_is_charged(open_room):
     env = suite.load("apartment", "pointgoal_scheduled", {"scene": open_room, "seed": 0})
     env.reset()
     sensor = env.task.sensors(env.physics)["depth"]
@@ -80,7 +80,9 @@ def test_observation_after_stop_is_not_rendered_nor_charged(open_room):
     assert ts.last() and sensor.render_calls == calls
     assert ts.observation["depth_on"][0] == 0.0 and not ts.observation["depth"].any()
     assert not ts.observation["pointgoal"].any()
-    assert ts.reward == pytest.approx(-0.01, abs=1e-6)  # no depth penalty for a frame never rendered
+    # the request is charged though its frame is never rendered (the reference paper prices the choice;
+    # free, "stop and request" would be a second stop action); a plain stop costs only the slack
+    assert ts.reward == pytest.approx(-0.01 - 0.3, abs=1e-6)
     assert m["depth_requests"] == 2 and m["depth_on_count"] == before["depth_on_count"] == 2
     final = env.task.step_energy()
     assert not any(final.sensors_on.values()) and final.per_encoder["depth"] == 0.0
@@ -91,6 +93,8 @@ def test_observation_after_stop_is_not_rendered_nor_charged(open_room):
     assert m["energy_depth"] - before["energy_depth"] == pytest.approx(0.35 * final.duration_s)
     assert profile.sensors["depth"].off_power_w == 0.35
     assert final.compute == pytest.approx(profile.compute.idle_power_w * final.duration_s)
+    env.reset()
+    assert env.step(0).reward == pytest.approx(-0.01, abs=1e-6)  # a plain stop: the slack only
 
 
 def _scheduled_run(scene, actions, **kw):

@@ -5,12 +5,14 @@ how the depth gate works and how many actions there are (reference paper §3.1).
 
 Reward (seed eq. 1): ``d_{t-1} - d_t + slack`` with geodesic d, ``+success_reward`` when the agent
 stops within ``success_distance`` of the goal, ``+depth_penalty`` on each step whose action turns
-depth on (scheduled task; only when the frame is delivered, so not when an energy budget refused it).
+depth on (scheduled task; not when an energy budget refused the frame, but on the final stop's request
+too: the reference paper charges the choice, and "stop and turn on depth" is one of its eight actions).
 The episode ends on stop (terminal) or after ``max_steps`` (truncated).
 
 The observation after a final stop is never read by an agent (the episode is over; trainers reset):
 no sensor is computed for it (its arrays are zeros, ``pointgoal`` included), it is not counted in
-the on-rates and only the stop's motion is charged to the energy account.
+the on-rates and only the stop's motion is charged to the energy account (its depth request still
+costs the penalty: the agent chose it).
 """
 from __future__ import annotations
 
@@ -143,7 +145,7 @@ class NavigationTask(Task):
         self._metrics = EpisodeMetrics(geodesic_start=episode.geodesic_distance, distance_to_goal=self._distance,
                                        success_distance=self.reward_config.success_distance)
         self._requested = {name: False for name in self.gates}
-        self._delivered_request = False  # the last action's request was rendered (penalty due)
+        self._granted_request = False  # the last action's request was granted (penalty due)
         self._reward = 0.0
         self._stopped = False
         self._step = 0
@@ -170,7 +172,7 @@ class NavigationTask(Task):
             raise EpisodeError(f"episode {self.episode.episode_id}: no geodesic path from the robot at "
                                f"{physics.robot_pose()} to the goal {tuple(self._goal)}")
         rc = self.reward_config
-        reward = previous - self._distance + rc.slack  # + depth_penalty in get_reward once delivered
+        reward = previous - self._distance + rc.slack  # + depth_penalty in get_reward once granted
         self._stopped = motion == STOP
         success = self._stopped and self._distance <= rc.success_distance
         rewarded = success if rc.reward_distance is None else self._stopped and self._distance <= rc.reward_distance
@@ -182,15 +184,15 @@ class NavigationTask(Task):
 
     def get_observation(self, physics) -> collections.OrderedDict:
         obs = collections.OrderedDict()
-        on_flags = {}
+        on_flags, granted = {}, {}
         energy = self._energy_now
         affordable = energy is None or energy.affordable()  # a spent budget keeps what it covers off
         final = self._stopped  # the observation after a final stop: nobody reads it
         for name, sensor in self.sensors(physics).items():
             gate = self.gates.get(name)
-            on = True if gate is None else gate.is_on(self._step, self._requested.get(name, False),
-                                                      affordable or not energy.covers(name))
-            on = on and not final
+            granted[name] = True if gate is None else gate.is_on(self._step, self._requested.get(name, False),
+                                                                 affordable or not energy.covers(name))
+            on = granted[name] and not final
             t0 = time.perf_counter()
             obs[name] = sensor.observe(physics) if on else blank_observation(sensor.observation_spec())
             self.timings[name] += time.perf_counter() - t0
@@ -199,9 +201,11 @@ class NavigationTask(Task):
             obs["pointgoal"] = (np.zeros(2, np.float32) if final else physics.goal_in_robot_frame(self._goal))
         for name in self.gates:
             obs[f"{name}_on"] = np.array([1.0 if on_flags[name] else 0.0], np.float32)
-        # the penalty is due when a requested frame was rendered (not when the budget refused it)
-        self._delivered_request = (self.scheduled and self._step > 0 and self._requested[self.switched]
-                                   and on_flags[self.switched])
+        # the penalty is due when the gate granted the request (not when the budget refused it), rendered or,
+        # after the final stop, not: unpriced, "stop and request" was a free second stop action, and it held
+        # 0.015 of the scheduled agent's 0.023 stop probability per step far from the goal (docs/campaign.md)
+        self._granted_request = (self.scheduled and self._step > 0 and self._requested[self.switched]
+                                 and granted[self.switched])
         if not final:
             self._metrics.record_observation(on_flags)
         if energy is not None:
@@ -212,7 +216,7 @@ class NavigationTask(Task):
         return obs
 
     def get_reward(self, physics) -> float:
-        reward = self._reward + (self.reward_config.depth_penalty if self._delivered_request else 0.0)
+        reward = self._reward + (self.reward_config.depth_penalty if self._granted_request else 0.0)
         if self.energy_reward_scale and self._energy_now is not None and self._energy_now.last is not None:
             return reward + self.energy_reward_scale * self._energy_now.scoped(self._energy_now.last)
         return reward
