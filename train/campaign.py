@@ -115,7 +115,7 @@ class Campaign:
     def frames_done(self, agent: str, cfg: dict) -> int:
         """Frames of the newest checkpoint of the agent's run that reads (0 without one)."""
         _, state = self._newest(agent)
-        return 0 if state is None else (int(state["iter"]) + 1) * frames_per_iteration(cfg)
+        return 0 if state is None else _frames(state, cfg)
 
     def evaluated_frames(self, agent: str) -> int:
         """Frames of the agent's shipped test evaluation (0 without one)."""
@@ -142,18 +142,18 @@ class Campaign:
         fpi = frames_per_iteration(cfg)
         run_dir = self.run_dir(agent)
         done = self.frames_done(agent, cfg)
-        folder, init = committed_weights(self.out_dir(agent))
-        if init is not None and init["frames"] > done:  # a new machine, or one whose run folder fell behind
+        # committed_frames reads one integer; the weights are loaded only when they are ahead of the run
+        folder, init = committed_weights(self.out_dir(agent)) if (committed_frames(self.out_dir(agent)) or 0) > done \
+            else (None, None)
+        if init is not None:  # a new machine, or one whose run folder fell behind
             self.check_drift(agent, cfg, folder)
             where = f"no run folder in {run_dir}" if done == 0 else f"{run_dir} is at {done:,} frames"
             done = int(init["frames"])
             what = ("evaluating them again (no eval_test.json at that milestone)" if done >= target
                     else "starting from them with a fresh optimizer")
             self.log(f"campaign: {agent}: {where}; the committed weights at {done:,} frames ({folder}): {what}")
-        else:
-            init = None
-            if done > 0:
-                self.check_drift(agent, cfg, run_dir)
+        elif done > 0:
+            self.check_drift(agent, cfg, run_dir)
         self.set_aside_lost_curve_points(agent, done)
         if init is None and done > 0 and (done >= target or done % self.curve_every < fpi):
             self.curve_point(agent, cfg, done)  # a run killed between training and its curve point
@@ -241,9 +241,8 @@ class Campaign:
         ckpt, state = self._newest(agent)
         handoff = out / HANDOFF
         # the run's checkpoint only if it is these frames' (a run folder left behind by a handoff is not)
-        if ckpt is not None and (int(state["iter"]) + 1) * frames_per_iteration(cfg) == frames:
-            export_weights(ckpt, out, frames)
-            atomic_write_bytes(out / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+        if ckpt is not None and _frames(state, cfg) == frames:
+            _ship(ckpt, out, frames)
         elif shipped_frames(handoff) == frames:  # no run folder, a run handed off after its training ended
             for name in ("policy.pt", "critic.pt", "config.yaml"):
                 atomic_write_bytes(out / name, (handoff / name).read_bytes())
@@ -281,12 +280,11 @@ class Campaign:
             ckpt, state = self._newest(agent)
             if ckpt is None:
                 continue
-            frames = (int(state["iter"]) + 1) * frames_per_iteration(load_config(ckpt.parent / "config.yaml"))
+            frames = _frames(state, load_config(ckpt.parent / "config.yaml"))
             out = self.out_dir(agent)
             if frames <= max(committed_frames(out) or 0, self.evaluated_frames(agent)):
                 continue
-            export_weights(ckpt, out / HANDOFF, frames)
-            atomic_write_bytes(out / HANDOFF / "config.yaml", (ckpt.parent / "config.yaml").read_bytes())
+            _ship(ckpt, out / HANDOFF, frames)
             self.log(f"campaign: {agent}: handed off {frames:,} frames to {out / HANDOFF} (commit it; a machine "
                      f"without {self.run_dir(agent)} continues from it)")
             handed.append(agent)
@@ -345,6 +343,17 @@ class Campaign:
             lines.append(f"  {agent:22s} trained {trained:>12s}   evaluated {self.evaluated_frames(agent):>10,}   "
                          f"curve points {curve}")
         return "\n".join(lines)
+
+
+def _frames(state: dict, cfg: dict) -> int:
+    """Frames trained by a checkpoint's contents ``state`` of a run under ``cfg``."""
+    return (int(state["iter"]) + 1) * frames_per_iteration(cfg)
+
+
+def _ship(checkpoint: Path, folder: Path, frames: int) -> None:
+    """The checkpoint's fp16 actor and critic and its run's config into ``folder`` (a milestone or a handoff)."""
+    export_weights(checkpoint, folder, frames)
+    atomic_write_bytes(folder / "config.yaml", (checkpoint.parent / "config.yaml").read_bytes())
 
 
 def _log(line: str) -> None:
