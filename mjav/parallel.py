@@ -23,8 +23,6 @@ import threading
 import time
 from typing import Any, BinaryIO, Callable, Iterable
 
-from tqdm.auto import tqdm
-
 from mjav.errors import MjavError
 
 _HEADER = struct.Struct("<Q")
@@ -76,6 +74,8 @@ def map_with_progress(fn: Callable[[Any], Any], items: Iterable[Any], initialize
     in order. One worker or one item runs it here. ``desc`` (e.g. ``"acoustics room_0"``) and ``unit``
     name the work in the progress bar and in errors. An exception in a worker is raised here (with the
     worker's traceback as its cause); a worker that dies raises :class:`WorkerDiedError`."""
+    from tqdm.auto import tqdm  # here, not at the top: a worker never draws a bar and starts 0.14 s sooner
+
     items = list(items)
     bar = tqdm(total=len(items), desc=desc, unit=unit, disable=not progress)
     try:
@@ -208,8 +208,20 @@ class _Pool:
 
 
 # ---------------------------------------------------------------------- worker side
+def _parent_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (POSIX only: signal 0 tests without sending anything)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    return True
+
+
 def _exit_with_parent(parent: int) -> None:
-    """End this process when ``parent`` dies: at once on Linux, else within WATCHDOG_PERIOD."""
+    """End this process when ``parent``, the map's process, dies: at once on Linux, else within
+    WATCHDOG_PERIOD; at once if it died before this worker got here."""
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -217,6 +229,16 @@ def _exit_with_parent(parent: int) -> None:
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
         except (OSError, AttributeError):
             pass
+    # read after arming the death signal, so a parent that dies from here on is caught by it
+    watched = os.getppid()
+    if watched != parent:
+        # Either the parent died between starting this worker and the line above (we were re-parented:
+        # under load that window reached seconds, and the worker then ran the jobs already in its pipe),
+        # or a launcher stands between us (Windows venvs: we watch the launcher, which the parent owns).
+        if os.name == "nt" or _parent_alive(parent):
+            parent = watched
+        else:
+            os._exit(1)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -230,10 +252,7 @@ def _worker_main() -> None:
     if sys.stdin.isatty():
         sys.exit("python -m mjav.parallel is the worker of mjav.parallel.map_with_progress; it reads its jobs "
                  "from a pipe (to bake ahead from a shell, use mjav-bake)")
-    parent = int(sys.argv[1]) if len(sys.argv) > 1 else os.getppid()
-    if os.getppid() != parent:  # started through a launcher: watch whoever started us
-        parent = os.getppid()
-    _exit_with_parent(parent)
+    _exit_with_parent(int(sys.argv[1]) if len(sys.argv) > 1 else os.getppid())
     # Ctrl-C reaches the whole process group: the parent stops the map and kills its workers
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     inbox = sys.stdin.buffer

@@ -153,19 +153,44 @@ def _start(run: Path, log: Path, pause: float) -> subprocess.Popen:
                                 stdout=out, stderr=subprocess.STDOUT, env=env)
 
 
-def _wait_for(predicate, proc: subprocess.Popen, timeout: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU time (user + system) process ``pid`` has used; None where /proc cannot tell."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _wait_for(predicate, proc: subprocess.Popen, cpu_limit: float = 120.0, wall_limit: float = 900.0) -> None:
+    """Wait until ``predicate()``; fail if the trainer exits, or spends ``cpu_limit`` s of CPU (or, where
+    /proc is missing, of wall time) without getting there. CPU, not wall time: beside a campaign and a
+    CI run on 2 cores, a trainer got so little of them that a 120 s wall deadline failed a healthy run.
+    ``wall_limit`` still catches a trainer that hangs without using CPU."""
+    t0 = time.monotonic()
     while not predicate():
         assert proc.poll() is None, f"the trainer exited early with {proc.returncode}"
-        assert time.monotonic() < deadline, "the trainer made no progress"
+        cpu, wall = _cpu_seconds(proc.pid), time.monotonic() - t0
+        assert (cpu if cpu is not None else wall) < cpu_limit and wall < wall_limit, (
+            f"the trainer made no progress in {wall:.0f} s (it used {cpu} s of CPU)")
         time.sleep(0.01)
 
 
+_LOADED: set[tuple[str, int, int]] = set()  # (path, size, mtime) of checkpoints already loaded once
+
+
 def _complete(run: Path) -> list[int]:
-    """Indices of the checkpoints under their real names; every one must load (no partial files, ever)."""
+    """Indices of the checkpoints under their real names; every one must load (no partial files, ever).
+
+    Each file is loaded once per (size, mtime): the waits poll this every 10 ms, and loading all of a
+    run's checkpoints at every poll took a core from the trainer under test."""
     done = []
     for path in checkpoint_files(run) if run.is_dir() else []:
-        assert load_checkpoint(path)["iter"] == int(path.stem.split("_")[1]), f"{path.name} is partial or wrong"
+        stat = path.stat()
+        key = (str(path), stat.st_size, stat.st_mtime_ns)
+        if key not in _LOADED:
+            assert load_checkpoint(path)["iter"] == int(path.stem.split("_")[1]), f"{path.name} is partial or wrong"
+            _LOADED.add(key)
         done.append(int(path.stem.split("_")[1]))
     return done
 

@@ -202,6 +202,31 @@ def test_a_killed_bake_leaves_no_worker_and_its_temp_file_is_removed_next_time(t
     assert not list((cache / "spectrograms").glob(".*.tmp"))
 
 
+@pytest.mark.skipif(os.name == "nt", reason="POSIX parent checks")
+def test_a_worker_whose_parent_died_before_it_started_runs_nothing_and_exits(tmp_path):
+    """Under load a worker can start after its parent was killed (the test above, on 2 busy cores):
+    it must not adopt its new parent and run the jobs already waiting in its pipe."""
+    from mjav.parallel import _send
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()  # a parent pid that no longer runs
+    worker = subprocess.Popen([sys.executable, "-m", "mjav.parallel", str(gone.pid)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    try:
+        try:  # what the dead parent had written before it died: the path, an initializer, a job
+            _send(worker.stdin, sys.path)
+            _send(worker.stdin, (os.mkdir, (str(tmp_path / "initialized"),)))
+            _send(worker.stdin, (os.mkdir, 0, str(tmp_path / "job_ran")))
+            worker.stdin.flush()
+        except BrokenPipeError:  # it already left
+            pass
+        code = worker.wait(timeout=60)  # stdin stays open: only the parent check can end it
+    finally:
+        worker.kill()
+    assert code == 1
+    assert not (tmp_path / "initialized").exists() and not (tmp_path / "job_ran").exists()
+
+
 def test_a_temp_file_of_a_live_writer_is_spared(tmp_path):
     (tmp_path / ".dead.npy.abc123.tmp").write_bytes(b"x" * 1000)  # no writer holds it: a killed one's
     writer = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
