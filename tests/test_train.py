@@ -52,6 +52,35 @@ def test_resume_continues_from_the_saved_iteration(run: Path) -> None:
     assert (run / "model_1.pt").stat().st_mtime_ns == before, "resuming must not redo finished iterations"
 
 
+def test_a_resumed_run_draws_new_training_episodes_and_a_repeat_draws_the_same(tmp_path, monkeypatch) -> None:
+    """Each segment of a run (start, resume, resume from committed weights) starts its envs on their own
+    episodes: a restart must not send the agent through the episodes it began with again."""
+    import mjav.rl.training as training
+
+    starts: list[tuple[int, torch.Tensor]] = []
+
+    def recording_make_env(cfg, **kwargs):
+        env = real_make_env(cfg, **kwargs)
+        obs = env.get_observations()
+        starts.append((kwargs["base_seed"], torch.cat([obs[k].flatten(1).float() for k in sorted(obs.keys())], 1)))
+        return env
+
+    real_make_env = training.make_env
+    monkeypatch.setattr(training, "make_env", recording_make_env)
+    tiny = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=2", "--set", "runner.num_steps_per_env=2"]
+    for name in ("a", "b"):  # the same run twice: segment 0, then resumed after iteration 0
+        assert train_main([*tiny, "--log-dir", str(tmp_path), "--run-name", name, "--iterations", "1"]) == 0
+        assert train_main(["--resume", str(tmp_path / "pointgoal" / name), "--iterations", "2"]) == 0
+    cfg = load_config(tmp_path / "pointgoal" / "a" / "config.yaml")
+    weights = load_checkpoint(str(tmp_path / "pointgoal" / "a" / "model_0.pt"))
+    training.train(cfg, tmp_path / "c", initial_weights=weights)  # a new machine, from the same weights
+    (seed_a0, obs_a0), (seed_a1, obs_a1), (seed_b0, obs_b0), (seed_b1, obs_b1), (seed_c1, obs_c1) = starts
+    assert (seed_a0, seed_a1) == (0, 2)  # never resumed: the streams it always had; resumed at 1: the next ones
+    assert not torch.equal(obs_a0, obs_a1), "the resumed segment began on the episodes the run began with"
+    assert (seed_b0, seed_b1, seed_c1) == (seed_a0, seed_a1, seed_a1)
+    assert torch.equal(obs_b0, obs_a0) and torch.equal(obs_b1, obs_a1) and torch.equal(obs_c1, obs_a1)
+
+
 def test_eval_writes_json_and_table(run: Path) -> None:
     out = run / "eval.json"
     assert eval_main([str(run / "model_1.pt"), "--episodes", "3", "--split", "val", "--out", str(out)]) == 0

@@ -23,8 +23,8 @@ from mjav.rl.constrained import LagrangianEnergy
 from mjav.rl.flops import with_model_flops
 from mjav.rl.runner import MjavRunner
 
-__all__ = ["env_factory", "make_env", "prepare_scenes", "prepared_env_config", "resume_from", "seed_everything", "train", "train_cfg",
-           "wrap_constraint"]
+__all__ = ["env_factory", "make_env", "prepare_scenes", "prepared_env_config", "resume_from", "seed_everything",
+           "segment_stream", "train", "train_cfg", "wrap_constraint"]
 
 
 def seed_everything(seed: int) -> None:
@@ -92,6 +92,22 @@ def _note(line: str) -> None:
     print(f"mjav-train: {line}", file=sys.stderr, flush=True)
 
 
+def _newest_checkpoint(resume: str | Path, device: str, rank: int) -> tuple[Path | None, dict | None]:
+    """The newest checkpoint of ``resume`` that loads, and its state; unreadable newer ones set aside."""
+    found, state, skipped = newest_readable(resume, device)
+    for path, why in skipped:
+        kept = set_aside(path) if rank == 0 else path
+        _note(f"skipped unreadable checkpoint {path.name} ({why}); kept as {kept.name}")
+    if found is None:
+        _note(f"no checkpoint yet in {resume}: starting at iteration 0 with its config.yaml")
+    return found, state
+
+
+def _load_resumed(runner: MjavRunner, found: Path, state: dict) -> None:
+    runner.load_state(state, found)
+    _note(f"resuming {found}: continues with iteration {runner.current_learning_iteration}")
+
+
 def resume_from(runner: MjavRunner, resume: str | Path, rank: int = 0) -> Path | None:
     """Load the newest checkpoint of ``resume`` (a file or run folder) that loads into ``runner``.
 
@@ -99,16 +115,24 @@ def resume_from(runner: MjavRunner, resume: str | Path, rank: int = 0) -> Path |
     line and renamed to ``model_<k>.pt.broken`` (never deleted; the resumed run would overwrite it). No
     checkpoint at all: training starts at iteration 0 with the folder's config. Returns the file loaded.
     """
-    found, state, skipped = newest_readable(resume, runner.device)
-    for path, why in skipped:
-        kept = set_aside(path) if rank == 0 else path
-        _note(f"skipped unreadable checkpoint {path.name} ({why}); kept as {kept.name}")
-    if found is None:
-        _note(f"no checkpoint yet in {resume}: starting at iteration 0 with its config.yaml")
-        return None
-    runner.load_state(state, found)
-    _note(f"resuming {found}: continues with iteration {runner.current_learning_iteration}")
+    found, state = _newest_checkpoint(resume, runner.device, rank)
+    if found is not None:
+        _load_resumed(runner, found, state)
     return found
+
+
+def segment_stream(start_iteration: int, rank: int = 0, world_size: int = 1) -> int:
+    """The random stream of a training segment: the run's seed plus this number seeds torch and numpy,
+    plus ``num_envs`` times it the envs (env ``i`` one more per env).
+
+    A run resumed at iteration k (after a kill, or on a new machine from committed weights) draws new
+    training episodes instead of replaying the ones it began with: with the run's seed alone, every
+    restart of the campaign (one or more per 3-hour session) sent the agent through the same first
+    episodes again, and never past as many as its longest segment held. A run that is never resumed keeps
+    the streams it always had (``seed + rank``), and the same seed with the same resume points gives the
+    same run. Distinct for every (iteration, rank) pair.
+    """
+    return start_iteration * world_size + rank
 
 
 def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
@@ -119,8 +143,7 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
     e.g. a milestone's committed weights; training continues after iteration ``iter`` with a fresh
     optimizer (the campaign on a machine without the run folder).
     """
-    rank = int(os.environ.get("RANK", "0"))
-    seed_everything(cfg["seed"] + rank)
+    rank, world_size = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     run_dir = Path(run_dir)
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -129,14 +152,18 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
             if stale:
                 _note(f"removed {len(stale)} temporary file(s) of interrupted saves ({stale[0].name}, ...)")
         save_config(cfg, run_dir / "config.yaml")
+    found, state = _newest_checkpoint(resume, cfg["device"], rank) if resume is not None else (None, None)
+    begun = state if resume is not None else initial_weights  # the state this segment continues, if any
+    stream = segment_stream(int(begun["iter"]) + 1 if begun is not None else 0, rank, world_size)
+    seed_everything(cfg["seed"] + stream)
     num_envs = resolved_num_envs(cfg)
-    env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + rank * num_envs))  # distinct envs per rank
+    env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + stream * num_envs))
     try:
         runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
                             cfg["optimizer"], cfg.get("threads"))
-        if resume is not None:
-            resume_from(runner, resume, rank)
-        elif initial_weights is not None:
+        if found is not None:
+            _load_resumed(runner, found, state)
+        elif resume is None and initial_weights is not None:
             runner.load_state(initial_weights, "initial weights",
                               load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True})
         remaining = cfg["runner"]["max_iterations"] - runner.current_learning_iteration
