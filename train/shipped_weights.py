@@ -75,5 +75,9 @@ def committed_weights(out: Path) -> tuple[Path | None, dict | None]:
     (``out/handoff``) or the milestone's, whichever has more frames, and the folder they are in
     ((None, None) without either)."""
     out = Path(out)
-    found = [(folder, w) for folder in (out / HANDOFF, out) if (w := milestone_weights(folder)) is not None]
-    return max(found, key=lambda fw: fw[1]["frames"], default=(None, None))
+    # newest first by the one integer (mmap), and only that folder's 2 x 9.9 MB loaded and converted
+    folders = [(f, folder) for folder in (out / HANDOFF, out) if (f := shipped_frames(folder)) is not None]
+    for _, folder in sorted(folders, key=lambda ff: ff[0], reverse=True):
+        if (weights := milestone_weights(folder)) is not None:
+            return folder, weights
+    return None, None
