@@ -142,9 +142,7 @@ class Campaign:
         fpi = frames_per_iteration(cfg)
         run_dir = self.run_dir(agent)
         done = self.frames_done(agent, cfg)
-        # committed_frames reads one integer; the weights are loaded only when they are ahead of the run
-        folder, init = committed_weights(self.out_dir(agent)) if (committed_frames(self.out_dir(agent)) or 0) > done \
-            else (None, None)
+        folder, init = committed_weights(self.out_dir(agent), newer_than=done)  # loaded only when ahead of the run
         if init is not None:  # a new machine, or one whose run folder fell behind
             self.check_drift(agent, cfg, folder)
             where = f"no run folder in {run_dir}" if done == 0 else f"{run_dir} is at {done:,} frames"

@@ -70,13 +70,14 @@ def milestone_weights(out: Path) -> dict | None:
             "infos": {"env_state": critic["env_state"]} if "env_state" in critic else {}}
 
 
-def committed_weights(out: Path) -> tuple[Path | None, dict | None]:
-    """The newest weights committed in results folder ``out``: the handed-off run in progress
-    (``out/handoff``) or the milestone's, whichever has more frames, and the folder they are in
-    ((None, None) without either)."""
+def committed_weights(out: Path, newer_than: int = -1) -> tuple[Path | None, dict | None]:
+    """The newest weights committed in results folder ``out`` with more than ``newer_than`` frames: the
+    handed-off run in progress (``out/handoff``) or the milestone's, whichever has more frames, and the
+    folder they are in ((None, None) without either)."""
     out = Path(out)
-    # newest first by the one integer (mmap), and only that folder's 2 x 9.9 MB loaded and converted
-    folders = [(f, folder) for folder in (out / HANDOFF, out) if (f := shipped_frames(folder)) is not None]
+    # frames first (one integer, mmap): only the folder returned has its 2 x 9.9 MB loaded and converted
+    folders = [(f, folder) for folder in (out / HANDOFF, out)
+               if (f := shipped_frames(folder)) is not None and f > newer_than]
     for _, folder in sorted(folders, key=lambda ff: ff[0], reverse=True):
         if (weights := milestone_weights(folder)) is not None:
             return folder, weights

@@ -152,8 +152,8 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
             if stale:
                 _note(f"removed {len(stale)} temporary file(s) of interrupted saves ({stale[0].name}, ...)")
         save_config(cfg, run_dir / "config.yaml")
-    found, state = _newest_checkpoint(resume, cfg["device"], rank) if resume is not None else (None, None)
-    begun = state if resume is not None else initial_weights  # the state this segment continues, if any
+    # the state this segment continues (None: iteration 0), and the checkpoint it is from
+    found, begun = _newest_checkpoint(resume, cfg["device"], rank) if resume is not None else (None, initial_weights)
     stream = segment_stream(int(begun["iter"]) + 1 if begun is not None else 0, rank, world_size)
     seed_everything(cfg["seed"] + stream)
     num_envs = resolved_num_envs(cfg)
@@ -162,8 +162,8 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
         runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
                             cfg["optimizer"], cfg.get("threads"))
         if found is not None:
-            _load_resumed(runner, found, state)
-        elif resume is None and initial_weights is not None:
+            _load_resumed(runner, found, begun)
+        elif begun is not None:
             runner.load_state(initial_weights, "initial weights",
                               load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True})
         remaining = cfg["runner"]["max_iterations"] - runner.current_learning_iteration
