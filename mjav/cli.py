@@ -78,6 +78,6 @@ def bake_main(argv: list[str] | None = None) -> None:
         bundle = scene_bundle(ref)  # the task's default grid and 48 goal candidates, as the sensor's bundle
         t0 = time.perf_counter()
         result = scene_acoustics(bundle, args.spacing, num_workers=args.workers)
-        size = Path(result.path).stat().st_size / 2**20
+        size = sum(f.stat().st_size for f in Path(result.path).glob("*.npz")) / 2**20
         print(f"{bundle.scene.name}: {result.num_sources} sources x {result.num_receivers} receivers, "
               f"{time.perf_counter() - t0:.1f} s, {size:.1f} MiB at {result.path}")

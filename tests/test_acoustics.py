@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from mjav.acoustics.bake import AcousticParams, BakeInputError, bake
+from mjav.acoustics.bake import AcousticParams, BakeInputError, bake, source_file
 from mjav.acoustics.early import early_arrivals
 from mjav.acoustics.geometry import RayEngine
 from mjav.acoustics.materials import (BANDS, DEFAULT_TABLE, MaterialTable, air_attenuation_db_per_m,
@@ -141,7 +141,7 @@ def test_corrupt_cache_file_is_rebuilt_with_a_warning(tmp_path, monkeypatch):
     scene = shoebox((4.0, 3.0, 2.5))
     args = (scene, SRC[None], REC[:1] * [0.8, 1.0, 1.0], FAST)
     first = bake(*args, progress=False, num_workers=1)
-    path, expect = first.path, {k: np.copy(v) for k, v in first.arrays.items()}
+    path, expect = source_file(first.path, 0), {k: np.copy(v) for k, v in first.source_arrays(0).items()}
     assert path.exists() and path.is_relative_to(tmp_path)
     assert bake(*args, progress=False, num_workers=1) is first, "held in this process: one copy, shared"
     del first
@@ -153,7 +153,13 @@ def test_corrupt_cache_file_is_rebuilt_with_a_warning(tmp_path, monkeypatch):
     with pytest.warns(UserWarning, match="rebuilding"):
         rebuilt = bake(*args, progress=False, num_workers=1)
     for k in expect:
-        np.testing.assert_array_equal(rebuilt.arrays[k], expect[k])
+        np.testing.assert_array_equal(rebuilt.source_arrays(0)[k], expect[k])
+
+
+def _same_bake(a, b) -> bool:
+    return all(np.array_equal(a.source_arrays(s)[k], b.source_arrays(s)[k]) and
+               a.source_arrays(s)[k].dtype == b.source_arrays(s)[k].dtype
+               for s in range(a.num_sources) for k in a.source_arrays(s))
 
 
 def test_same_inputs_give_identical_bakes_for_any_worker_count():
@@ -163,12 +169,37 @@ def test_same_inputs_give_identical_bakes_for_any_worker_count():
     one = bake(scene, src, rec, FAST, progress=False, num_workers=1, use_cache=False)
     same = bake(scene, src, rec, FAST, progress=False, num_workers=1, use_cache=False)
     pool = bake(scene, src, rec, FAST, progress=False, num_workers=2, use_cache=False)
-    for k in one.arrays:
-        np.testing.assert_array_equal(same.arrays[k], one.arrays[k])
-        np.testing.assert_array_equal(pool.arrays[k], one.arrays[k])
+    assert _same_bake(same, one) and _same_bake(pool, one)
     other = bake(scene, src, rec, AcousticParams(search_rays=3000, tail_rays=1500, max_time=0.8, seed=1),
                  progress=False, num_workers=1, use_cache=False)
-    assert not np.array_equal(other.arrays["late_energy"], one.arrays["late_energy"])
+    assert not np.array_equal(other.source_arrays(0)["late_energy"], one.source_arrays(0)["late_energy"])
+
+
+def test_a_source_first_used_is_baked_alone_and_equals_the_full_bake(tmp_path, monkeypatch):
+    """A bake asked for no source ahead reads or bakes each source when it is first used, in this process,
+    and writes only that source's file; what it gives is bit for bit the source of a full parallel bake
+    (each source has its own random stream), and a full bake afterwards bakes only the missing ones."""
+    from mjav.acoustics import bake as bake_module
+
+    monkeypatch.setenv("MJAV_CACHE", str(tmp_path))
+    scene = two_rooms()
+    src = np.array([[1.5, 3.5, 1.2], [6.0, 1.0, 1.0], [3.0, 2.0, 1.0]])
+    rec = np.array([[2.0, 1.0, 1.5], [6.5, 3.5, 1.5], [3.0, 2.0, 1.5]])
+    full = bake(scene, src, rec, FAST, progress=False, num_workers=2, use_cache=False)
+    lazy = bake(scene, src, rec, FAST, progress=False, num_workers=2, ahead=())
+    assert not list(lazy.path.glob("*.npz")), "nothing baked before it is used"
+    np.testing.assert_array_equal(lazy.arrivals(2, 1).delay, full.arrivals(2, 1).delay)
+    assert sorted(f.name for f in lazy.path.glob("*.npz")) == ["source-0002.npz"]
+    calls, real_map = [], bake_module.map_with_progress
+    monkeypatch.setattr(bake_module, "map_with_progress",
+                        lambda fn, items, *a, **k: calls.append(list(items)) or real_map(fn, items, *a, **k))
+    lazy.ensure(None, num_workers=1, progress=False)
+    assert calls == [[0, 1]]
+    assert _same_bake(lazy, full)
+    del lazy
+    gc.collect()
+    again = bake(scene, src, rec, FAST, progress=False, num_workers=1)  # every file read: nothing baked
+    assert calls == [[0, 1]] and _same_bake(again, full)
 
 
 def test_bad_inputs_fail_with_clear_errors():
@@ -226,7 +257,7 @@ def test_blocked_pairs_of_every_catalog_scene_have_plausible_decay_times():
         rng = np.random.default_rng(0)
         b = bake(scene, src[rng.choice(len(src), 1)], rec[rng.choice(len(rec), min(10, len(rec)), replace=False)],
                  params, progress=False, num_workers=1, use_cache=False)
-        blocked = np.flatnonzero(~b.arrays["direct_visible"][0])
+        blocked = np.flatnonzero(~b.source_arrays(0)["direct_visible"])
         assert len(blocked), name
         for r in blocked:
             rt = b.late(0, r).tau * 6 * np.log(10)

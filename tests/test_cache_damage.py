@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import mjav.scenes.catalog as catalog
-from mjav.acoustics.bake import AcousticParams, bake
+from mjav.acoustics.bake import AcousticParams, bake, source_file
 from mjav.acoustics.materials import DEFAULT_TABLE, MaterialTable
 from mjav.acoustics.rooms import shoebox
 from mjav.cache import atomic_write_bytes
@@ -94,13 +94,14 @@ def test_acoustic_bake_cache_damage_is_rebuilt(tiny_bake):
     from mjav.acoustics import bake as bake_module
 
     first = tiny_bake()
-    same = lambda b: all(np.array_equal(b.arrays[k], first.arrays[k]) for k in first.arrays)  # noqa: E731
+    expect = first.source_arrays(0)
+    same = lambda b: all(np.array_equal(b.source_arrays(0)[k], expect[k]) for k in expect)  # noqa: E731
 
     def from_disk():  # a bake this process holds is shared without reading the file again: forget it
         bake_module._LOADED.clear()
         return tiny_bake()
 
-    assert _sweep(first.path, from_disk, same, seed=2) >= CUTS
+    assert _sweep(source_file(first.path, 0), from_disk, same, seed=2) >= CUTS
 
 
 @pytest.mark.parametrize("file", ["scene.json", "mesh.ply", "face_materials.npy"])

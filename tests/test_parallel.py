@@ -108,10 +108,12 @@ def test_an_unguarded_script_bakes_in_parallel_and_runs_once(tmp_path, two_rooms
         with open({str(runs)!r}, "a") as f:
             f.write(f"{{os.getpid()}}\\n")
         from mjav import suite
-        env = suite.load("apartment", "audiopointgoal_blind",
-                         task_kwargs={{"scene": {str(scene_dir)!r}, "receiver_spacing": 1.5, "num_goals": 2}})
-        ts = env.reset()
+        from mjav.suite.navigation_tasks import prepare_task
+        kw = {{"scene": {str(scene_dir)!r}, "receiver_spacing": 1.5, "num_goals": 3}}
+        env = suite.load("apartment", "audiopointgoal_blind", task_kwargs=kw)
+        ts = env.reset()  # its episode's source, baked here
         print("OBS", ts.observation["spectrogram"].shape, float(ts.observation["spectrogram"].max()) > 0)
+        prepare_task("audiopointgoal_blind", kw, [{str(scene_dir)!r}])  # the other two, in two workers
     """, tmp_path / "cache", tmp_path)
     try:
         out, err = proc.communicate(timeout=240)
@@ -121,7 +123,7 @@ def test_an_unguarded_script_bakes_in_parallel_and_runs_once(tmp_path, two_rooms
     assert "OBS (65, 26, 2) True" in out
     assert len(runs.read_text().split()) == 1  # the workers never re-ran the user's script
     assert "source/s" in err  # with its progress bar
-    assert list((tmp_path / "cache" / "acoustics").glob("two_rooms-*.npz"))
+    assert len(list((tmp_path / "cache" / "acoustics").glob("two_rooms-*/source-*.npz"))) == 3  # every goal
 
 
 # ---------------------------------------------------------------------- a killed bake

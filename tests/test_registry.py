@@ -195,8 +195,17 @@ def test_the_trainers_pre_bake_runs_the_tasks_sensors_prepare_hooks(two_rooms, m
     from mjav.suite.navigation_tasks import prepare_task
 
     baked = []
-    monkeypatch.setattr(spectrogram, "scene_acoustics", lambda bundle, spacing, **kw: baked.append((bundle, spacing)))
+    monkeypatch.setattr(spectrogram, "scene_acoustics",
+                        lambda bundle, spacing, **kw: baked.append((bundle, spacing, kw["ahead"])))
     prepare_task("pointgoal", {"depth_size": 16}, [two_rooms])
     assert baked == []  # no sensor of pointgoal has a prepare hook
     prepare_task("audiopointgoal_blind", {"receiver_spacing": 1.0, "num_goals": 6}, [two_rooms])
-    assert [(b.scene.name, s, len(b.goals)) for b, s in baked] == [("two_rooms", 1.0, 6)]
+    assert [(b.scene.name, s, len(b.goals), ahead) for b, s, ahead in baked] == [("two_rooms", 1.0, 6, None)]
+    # a fixed episode set (an evaluation) bakes ahead the goals its episodes play, and only those
+    from mjav.suite.navigation_tasks import episodes_for, load_scenes, task_groups
+
+    kw = {"receiver_spacing": 1.0, "num_goals": 6, "episode_sampling": "fixed", "num_episodes": 2}
+    groups = task_groups("audiopointgoal_blind", kw)
+    played = episodes_for(load_scenes([two_rooms], groups["episodes"]), groups["scene"], groups["episodes"]).episodes
+    prepare_task("audiopointgoal_blind", kw, [two_rooms])
+    assert len(played) == 2 and baked[-1][2] == sorted({e.goal_index for e in played})

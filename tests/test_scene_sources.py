@@ -179,7 +179,7 @@ def test_trainer_prebakes_the_scenes_its_domain_lists(monkeypatch, registered, o
     registered("boxes", lambda options: [dataclasses.replace(open_room, name=f"boxes_{options['split']}")])
     env = {"domain": "boxes", "task": "audiopointgoal", "scenes": None, "task_kwargs": {"num_goals": 8}}
     prepare_scenes({"env": env}, "val")
-    assert [s.name for s in calls[-1][0]] == ["boxes_val"] and calls[-1][1] == {"num_goals": 8}
+    assert [s.name for s in calls[-1][0]] == ["boxes_val"] and calls[-1][1] == {"num_goals": 8, "split": "val"}
     prepare_scenes({"env": {**env, "domain": "apartment", "scenes": ["room_0", "room_1"]}}, "train")
     assert calls[-1][0] == ["room_0", "room_1"]
     prepare_scenes({"env": {**env, "domain": "apartment", "task_kwargs": {}}}, "test")

@@ -28,7 +28,7 @@ def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") 
     # the env evaluate() builds for its env 0 of 1: the config's scenes, environment options, fixed episodes
     # and the agent's encoder FLOPs (so the energy column compares), not the suite's default test scenes
     cfg = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "num_episodes": episodes}}}
-    cfg = prepared_env_config(cfg, split)
+    cfg = prepared_env_config(cfg, split, fixed=True)
     e = cfg["env"]
     env = env_factory(cfg, split, episode_stride=1)(0, 0)
     try:

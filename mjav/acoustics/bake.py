@@ -1,10 +1,11 @@
-"""Bake a scene's acoustics for S sources x R receivers into a content-addressed cache file.
+"""Bake a scene's acoustics for S sources x R receivers into content-addressed cache files, one per source.
 
 Each source is one task (direct + image sources + stochastic tail for all receivers at once, in
-vectorised ray batches); tasks run in a process pool. The file is keyed by everything the result
-depends on (scene content, material table, positions, engine version, parameters), written
-atomically, and rebuilt with a warning if it fails its checksum. Every source has its own seeded
-generator, so the result does not depend on the number of workers.
+vectorised ray batches); tasks run in a process pool, or one at a time where a source is first used.
+A bake's folder is keyed by everything the result depends on (scene content, material table,
+positions, engine version, parameters); each source's file is written atomically and rebuilt with a
+warning if it fails its checksum. Every source has its own seeded generator, so the result does not
+depend on the number of workers, nor on which sources were baked first or where.
 
 The points a scene is baked at (its goal candidates and navgrid lattice) and a scene's bake are
 ``mjav.acoustics.points``; command line: ``mjav-bake --scene NAME [--spacing 0.5]`` (``mjav.cli.bake_main``:
@@ -18,6 +19,8 @@ import logging
 import time
 import weakref
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
@@ -26,7 +29,7 @@ from mjav.acoustics.geometry import RayEngine
 from mjav.acoustics.materials import BANDS, DEFAULT_TABLE, MaterialTable, air_energy_coefficient
 from mjav.acoustics.response import AcousticBake
 from mjav.acoustics.tracer import fit_late, neighbour_pool, trace_tail
-from mjav.cache import cached_arrays, content_hash
+from mjav.cache import content_hash, load_npz, read_cache, save_npz
 from mjav.errors import MjavError
 from mjav.parallel import map_with_progress
 from mjav.paths import keyed_cache_file
@@ -70,42 +73,63 @@ class AcousticParams:
     seed: int = 0
 
 
+class SourceBaker:
+    """Bakes one source at a time: the scene's ray engine and receiver pool, built once (in a worker, or
+    in the process that meets an unbaked source first)."""
+
+    def __init__(self, scene_arrays: dict, table: MaterialTable, receivers: np.ndarray, params: AcousticParams,
+                 sources: np.ndarray) -> None:
+        self.engine = RayEngine(Scene(**scene_arrays), table, close=params.close_mesh)
+        self.receivers, self.params, self.sources = receivers, params, sources
+        self.pool = neighbour_pool(self.engine, receivers, params.pool_radius)
+
+    def __call__(self, i: int) -> dict[str, np.ndarray]:
+        """Early arrivals and late-tail parameters of source ``i`` at every receiver, as stored."""
+        engine, rec, p, src = self.engine, self.receivers, self.params, self.sources[i]
+        rng = np.random.default_rng([p.seed, i])  # the source's own stream: any order, any worker count
+        air = air_energy_coefficient(BANDS, temperature_c=p.temperature_c, humidity=p.humidity)
+        ea = early_arrivals(engine, src, rec, p.max_order, p.search_rays, rng)
+        energy = ea["gain"] / (4 * np.pi * ea["length"][:, None] ** 2) * np.exp(-np.outer(ea["length"], air))
+        audible = np.flatnonzero(energy.max(1) > 0)  # a fully absorbing reflector leaves nothing to render
+        ea, energy = {k: v[audible] for k, v in ea.items()}, energy[audible]
+        keep = _strongest(ea["receiver"], energy.mean(1), ea["order"] == 0, p.max_arrivals)
+        order = np.lexsort((ea["length"][keep], ea["receiver"][keep]))
+        keep = keep[order]
+        hist = trace_tail(engine, src, rec, n_rays=p.tail_rays, max_order=p.max_order, radius=p.receiver_radius,
+                          dt=p.hist_dt, max_time=p.max_time, c=p.speed_of_sound, air=air, n_sectors=p.sectors,
+                          step=p.sample_step, energy_floor_db=p.energy_floor_db, rng=rng)
+        late = fit_late(hist, pool=self.pool, min_onset=np.linalg.norm(rec - src, axis=1) / p.speed_of_sound)
+        direct = np.zeros(len(rec), bool)
+        direct[ea["receiver"][ea["order"] == 0]] = True
+        count = np.bincount(ea["receiver"][keep], minlength=len(rec))
+        return {
+            "offsets": np.concatenate([[0], np.cumsum(count)]).astype(np.int64),
+            "delay": (ea["length"][keep] / p.speed_of_sound).astype(np.float32),
+            "energy": energy[keep].astype(np.float32), "direction": ea["direction"][keep].astype(np.float16),
+            "order": ea["order"][keep].astype(np.int8),
+            "late_energy": late["late_energy"].astype(np.float32), "late_tau": late["late_tau"].astype(np.float32),
+            "late_onset": late["late_onset"].astype(np.float32),
+            "late_sectors": late["late_sectors"].astype(np.float16),
+            "direct_visible": direct, "escaped": np.array(hist.escaped, np.float32),
+        }
+
+
 _WORKER: dict = {}
 
 
 def _init_worker(scene_arrays: dict, table: MaterialTable, receivers: np.ndarray, params: AcousticParams,
-                 sources: np.ndarray) -> None:
-    scene = Scene(**scene_arrays)
-    engine = RayEngine(scene, table, close=params.close_mesh)
-    _WORKER.update(engine=engine, receivers=receivers, params=params, sources=sources,
-                   pool=neighbour_pool(engine, receivers, params.pool_radius))
+                 sources: np.ndarray, folder: str | None) -> None:
+    _WORKER.update(baker=SourceBaker(scene_arrays, table, receivers, params, sources), folder=folder)
 
 
-def _bake_source(i: int) -> dict[str, np.ndarray]:
-    """Early arrivals and late-tail parameters of source ``i`` at every receiver (worker side)."""
-    engine, rec, p = _WORKER["engine"], _WORKER["receivers"], _WORKER["params"]
-    src = _WORKER["sources"][i]
-    rng = np.random.default_rng([p.seed, i])
-    air = air_energy_coefficient(BANDS, temperature_c=p.temperature_c, humidity=p.humidity)
-    ea = early_arrivals(engine, src, rec, p.max_order, p.search_rays, rng)
-    energy = ea["gain"] / (4 * np.pi * ea["length"][:, None] ** 2) * np.exp(-np.outer(ea["length"], air))
-    audible = np.flatnonzero(energy.max(1) > 0)  # a fully absorbing reflector leaves nothing to render
-    ea, energy = {k: v[audible] for k, v in ea.items()}, energy[audible]
-    keep = _strongest(ea["receiver"], energy.mean(1), ea["order"] == 0, p.max_arrivals)
-    order = np.lexsort((ea["length"][keep], ea["receiver"][keep]))
-    keep = keep[order]
-    hist = trace_tail(engine, src, rec, n_rays=p.tail_rays, max_order=p.max_order, radius=p.receiver_radius,
-                      dt=p.hist_dt, max_time=p.max_time, c=p.speed_of_sound, air=air, n_sectors=p.sectors,
-                      step=p.sample_step, energy_floor_db=p.energy_floor_db, rng=rng)
-    late = fit_late(hist, pool=_WORKER["pool"], min_onset=np.linalg.norm(rec - src, axis=1) / p.speed_of_sound)
-    direct = np.zeros(len(rec), bool)
-    direct[ea["receiver"][ea["order"] == 0]] = True
-    return {
-        "count": np.bincount(ea["receiver"][keep], minlength=len(rec)),
-        "delay": ea["length"][keep] / p.speed_of_sound, "energy": energy[keep],
-        "direction": ea["direction"][keep], "order": ea["order"][keep],
-        **late, "direct_visible": direct, "escaped": np.array(hist.escaped),
-    }
+def _bake_source(i: int) -> dict[str, np.ndarray] | float:
+    """Bake source ``i`` (worker side): saved into the bake's folder (its escaped fraction returned), or
+    returned whole for a bake without a cache."""
+    arrays = _WORKER["baker"](i)
+    if _WORKER["folder"] is None:
+        return arrays
+    save_source(Path(_WORKER["folder"]), i, arrays)
+    return float(arrays["escaped"].max())
 
 
 def _strongest(receiver: np.ndarray, level: np.ndarray, always: np.ndarray, k: int) -> np.ndarray:
@@ -126,70 +150,123 @@ def _check_points(name: str, pts) -> np.ndarray:
 
 def bake_key(scene: Scene, sources: np.ndarray, receivers: np.ndarray, params: AcousticParams,
              table: MaterialTable) -> str:
-    """The content hash naming a bake's cache file."""
+    """The content hash naming a bake's cache folder (its sources' files are named by index inside)."""
     return content_hash(scene.digest, table.key(), sources, receivers, ENGINE_VERSION, dataclasses.asdict(params))
 
 
 def bake(scene: Scene, sources, receivers, params: AcousticParams | None = None, progress: bool = True, *,
-         materials: MaterialTable | None = None, num_workers: int = 2, use_cache: bool = True) -> AcousticBake:
+         materials: MaterialTable | None = None, num_workers: int = 2, use_cache: bool = True,
+         ahead: Iterable[int] | None = None) -> AcousticBake:
     """Acoustic responses of every source (S, 3) at every receiver (R, 3), world positions in metres.
 
-    Read from the cache when an identical bake exists; otherwise computed over ``num_workers``
-    processes (1: in this process) and saved.
+    The cache holds one file per source (``<cache>/acoustics/<scene>-<key>/source-NNNN.npz``). The
+    sources ``ahead`` names (all by default) are baked now when missing, over ``num_workers`` processes
+    (1: in this process); any other is read, or baked in this process, the first time it is used: an
+    episode in a new scene waits for its own source (seconds), not for the scene's 48. Without the
+    cache (``use_cache=False``) every source is baked now and held in memory.
     """
     params = params or AcousticParams()
     table = materials or DEFAULT_TABLE
     src, rec = _check_points("sources", sources), _check_points("receivers", receivers)
     table.rows_for(scene.materials, where=f"scene {scene.name!r}")  # unknown materials fail before any work
     key = bake_key(scene, src, rec, params, table)
-    path = keyed_cache_file("acoustics", scene.name, key, ".npz")
-
-    def build() -> dict[str, np.ndarray]:
-        t0 = time.perf_counter()
-        results = _run(scene, table, src, rec, params, progress, num_workers)
-        arrays = _assemble(results, src, rec, params, table, scene, key)
-        log.info("baked %s: %d sources x %d receivers in %.1f s", scene.name, len(src), len(rec),
-                 time.perf_counter() - t0)
-        return arrays
-
-    if not use_cache:
-        return AcousticBake(build(), None)
-    loaded = _LOADED.get(str(path))
+    folder = keyed_cache_file("acoustics", scene.name, key, "") if use_cache else None
+    loaded = _LOADED.get(str(folder)) if folder is not None else None
     if loaded is None:  # the envs of a worker read a scene's bake once and share it (it is read-only)
-        loaded = _LOADED[str(path)] = AcousticBake(cached_arrays(path, build), path)
+        store = SourceStore(scene, table, src, rec, params, key, folder)
+        loaded = AcousticBake(src, rec, store.meta, store, folder)
+        if folder is not None:
+            _LOADED[str(folder)] = loaded
+        else:
+            ahead = None
+    loaded.ensure(range(len(src)) if ahead is None else ahead, num_workers=num_workers, progress=progress)
     return loaded
 
 
-#: the bakes this process holds, by cache file (content-addressed), while something uses them
+#: the bakes this process holds, by cache folder (content-addressed), while something uses them
 _LOADED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
-def _run(scene, table, src, rec, params, progress, num_workers) -> list[dict]:
-    fields = ("name", "vertices", "faces", "face_materials", "materials", "face_colors", "floor_height")
-    scene_arrays = {f: getattr(scene, f) for f in fields}
-    return map_with_progress(_bake_source, range(len(src)), _init_worker, (scene_arrays, table, rec, params, src),
-                             num_workers, desc=f"acoustics {scene.name}", unit="source", progress=progress)
+def source_file(folder: Path, i: int) -> Path:
+    """The cache file of source ``i`` in a bake's folder."""
+    return folder / f"source-{i:04d}.npz"
 
 
-def _assemble(results: list[dict], src, rec, params: AcousticParams, table: MaterialTable, scene: Scene,
-              key: str) -> dict[str, np.ndarray]:
-    counts = np.concatenate([r["count"] for r in results])
-    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    cat = lambda k: np.concatenate([r[k] for r in results])  # noqa: E731
-    stack = lambda k: np.stack([r[k] for r in results])  # noqa: E731
-    meta = {"bands": list(BANDS), "params": dataclasses.asdict(params), "scene": scene.name,
-            "scene_digest": scene.digest, "engine_version": ENGINE_VERSION, "key": key, "materials": table.key()}
-    escaped = stack("escaped")
-    if escaped.max() > 0.05:
-        log.warning("scene %s: up to %.0f%% of the ray energy escaped through gaps in the mesh", scene.name,
-                    100 * escaped.max())
-    return {
-        "sources": src, "receivers": rec, "arr_offsets": offsets,
-        "arr_delay": cat("delay").astype(np.float32), "arr_energy": cat("energy").astype(np.float32),
-        "arr_direction": cat("direction").astype(np.float16), "arr_order": cat("order").astype(np.int8),
-        "late_energy": stack("late_energy").astype(np.float32), "late_tau": stack("late_tau").astype(np.float32),
-        "late_onset": stack("late_onset").astype(np.float32), "late_sectors": stack("late_sectors").astype(np.float16),
-        "direct_visible": stack("direct_visible"), "escaped": escaped.astype(np.float32),
-        "meta": np.array(json.dumps(meta)),
-    }
+def save_source(folder: Path, i: int, arrays: dict[str, np.ndarray]) -> None:
+    """Write source ``i``'s arrays into a bake's folder (atomically, with a checksum)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    save_npz(source_file(folder, i), arrays)
 
+
+class SourceStore:
+    """A bake's sources: read from the cache folder, or baked (here, or over a pool) and saved there.
+
+    Picklable without its ray engine, so a spectrogram table's workers rebuild the bake from it.
+    Two processes that bake the same missing source at once both bake it; the files are identical and
+    the last rename wins (mjav.cache).
+    """
+
+    def __init__(self, scene: Scene, table: MaterialTable, sources: np.ndarray, receivers: np.ndarray,
+                 params: AcousticParams, key: str, folder: Path | None) -> None:
+        fields = ("name", "vertices", "faces", "face_materials", "materials", "face_colors", "floor_height")
+        self.scene_arrays = {f: getattr(scene, f) for f in fields}
+        self.table, self.sources, self.receivers, self.params, self.folder = table, sources, receivers, params, folder
+        self.meta = {"bands": list(BANDS), "params": dataclasses.asdict(params), "scene": scene.name,
+                     "scene_digest": scene.digest, "engine_version": ENGINE_VERSION, "key": key,
+                     "materials": table.key()}
+        self._held: dict[int, dict[str, np.ndarray]] = {}  # a bake without a cache, and what bake() just read
+        self._baker: SourceBaker | None = None
+        self._warned = False
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_baker": None, "_held": {}}
+
+    def load(self, i: int) -> dict[str, np.ndarray]:
+        """Source ``i``'s arrays: held, read from its file, or baked here (and saved) when absent or damaged."""
+        arrays = self._held.pop(i, None)
+        if arrays is None and self.folder is not None:
+            arrays = read_cache(source_file(self.folder, i), load_npz)
+        if arrays is None:
+            t0 = time.perf_counter()
+            if self._baker is None:
+                self._baker = SourceBaker(self.scene_arrays, self.table, self.receivers, self.params, self.sources)
+            arrays = self._baker(i)
+            if self.folder is not None:
+                save_source(self.folder, i, arrays)
+            log.info("baked source %d of %s on first use: %d receivers in %.1f s", i, self.meta["scene"],
+                     len(self.receivers), time.perf_counter() - t0)
+            self._check_escaped(float(arrays["escaped"].max()))
+        return arrays
+
+    def ensure(self, indices: Iterable[int], num_workers: int = 2, progress: bool = True) -> None:
+        """Bake the sources of ``indices`` that have no readable file, over ``num_workers`` processes."""
+        wanted = sorted({int(i) for i in indices})
+        for i in wanted:
+            if not 0 <= i < len(self.sources):
+                raise IndexError(f"source {i} outside the bake's {len(self.sources)} sources")
+        for i in wanted:  # a file is read (and verified) once: what bake() reads, the first load() takes
+            if self.folder is not None and i not in self._held:
+                arrays = read_cache(source_file(self.folder, i), load_npz)
+                if arrays is not None:
+                    self._held[i] = arrays
+        missing = [i for i in wanted if i not in self._held]
+        if not missing:
+            return
+        t0 = time.perf_counter()
+        folder = None if self.folder is None else str(self.folder)
+        results = map_with_progress(_bake_source, missing, _init_worker,
+                                    (self.scene_arrays, self.table, self.receivers, self.params, self.sources, folder),
+                                    num_workers, desc=f"acoustics {self.meta['scene']}", unit="source",
+                                    progress=progress)
+        if folder is None:
+            self._held.update(zip(missing, results))
+            results = [float(r["escaped"].max()) for r in results]
+        self._check_escaped(max(results))
+        log.info("baked %s: %d of %d sources x %d receivers in %.1f s", self.meta["scene"], len(missing),
+                 len(self.sources), len(self.receivers), time.perf_counter() - t0)
+
+    def _check_escaped(self, escaped: float) -> None:
+        if escaped > 0.05 and not self._warned:
+            self._warned = True
+            log.warning("scene %s: up to %.0f%% of the ray energy escaped through gaps in the mesh",
+                        self.meta["scene"], 100 * escaped)

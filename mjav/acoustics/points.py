@@ -8,7 +8,7 @@ Only scenes-level modules are imported here (the navigation grid and the goal ca
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Iterable, Protocol
 
 import numpy as np
 
@@ -44,10 +44,13 @@ def scene_points(scene: Scene, spacing: float = 0.5, params: AcousticParams | No
 
 
 def scene_acoustics(bundle: NavigableScene, spacing: float = 0.5, params: AcousticParams | None = None,
-                    progress: bool = True, num_workers: int = 2) -> AcousticBake:
-    """The (cached) acoustic bake of a scene bundle: its goal candidates x its receiver lattice."""
+                    progress: bool = True, num_workers: int = 2, ahead: Iterable[int] | None = None) -> AcousticBake:
+    """The (cached) acoustic bake of a scene bundle: its goal candidates x its receiver lattice.
+
+    The goal candidates of ``ahead`` (all: None) are baked now if missing, in parallel; any other when
+    an episode first plays it (``mjav.acoustics.bake.bake``)."""
     params = params or AcousticParams()
     sources, ears = scene_points(bundle.scene, spacing, params, grid=bundle.navgrid, goals=bundle.goals)
     # the bake's workers are plain subprocesses (mjav.parallel), so a daemonic env worker, a notebook
     # or an unguarded script bakes in parallel too
-    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=num_workers)
+    return bake(bundle.scene, sources, ears, params, progress=progress, num_workers=num_workers, ahead=ahead)

@@ -12,10 +12,9 @@ Nothing depends on the listener's heading, so one bake serves a continuous headi
 """
 from __future__ import annotations
 
-import json
 from functools import cached_property
 from pathlib import Path
-from typing import NamedTuple
+from typing import Iterable, NamedTuple, Protocol
 
 import numpy as np
 
@@ -48,20 +47,34 @@ def late_rate(late: LateTail, t: np.ndarray) -> np.ndarray:
     return np.where(t >= late.onset[None], rate, 0.0)
 
 
-class AcousticBake:
-    """Baked responses for S sources x R receivers, read from the arrays :func:`bake` writes."""
+class SourceArrays(Protocol):
+    """Where a bake's per-source arrays come from (``mjav.acoustics.bake.SourceStore``)."""
 
-    def __init__(self, arrays: dict[str, np.ndarray], path: Path | None = None) -> None:
-        missing = {"sources", "receivers", "arr_offsets", "arr_delay", "arr_energy", "arr_direction", "arr_order",
-                   "late_energy", "late_tau", "late_onset", "late_sectors", "direct_visible", "meta"} - set(arrays)
-        if missing:
-            raise MjavError(f"acoustic bake {path or '(in memory)'} lacks arrays {sorted(missing)}")
-        self.arrays = arrays
-        self.path = path
-        self.sources = arrays["sources"]
-        self.receivers = arrays["receivers"]
-        self.meta = json.loads(str(arrays["meta"]))
+    def load(self, i: int) -> dict[str, np.ndarray]:
+        """Source ``i``'s arrays (read or baked)."""
+
+    def ensure(self, indices: Iterable[int], num_workers: int = 2, progress: bool = True) -> None:
+        """Have the sources of ``indices`` baked (in parallel) before they are used."""
+
+
+#: what each source's arrays hold: early arrivals of all receivers (``offsets`` (R + 1,) into the (K, ...)
+#: arrival arrays, sorted by receiver, then delay) and the late tail per receiver
+SOURCE_KEYS = frozenset({"offsets", "delay", "energy", "direction", "order", "late_energy", "late_tau", "late_onset",
+                         "late_sectors", "direct_visible", "escaped"})
+
+
+class AcousticBake:
+    """Baked responses for S sources x R receivers; a source's arrays are read (or baked) on its first use."""
+
+    def __init__(self, sources: np.ndarray, receivers: np.ndarray, meta: dict, store: SourceArrays,
+                 path: Path | None = None) -> None:
+        self.sources = sources
+        self.receivers = receivers
+        self.meta = meta
+        self.store = store
+        self.path = path  # the cache folder (None: held in memory only)
         self.bands = np.asarray(self.meta["bands"], np.float64)
+        self._arrays: list[dict[str, np.ndarray] | None] = [None] * len(sources)
 
     @property
     def num_sources(self) -> int:
@@ -78,31 +91,45 @@ class AcousticBake:
         """The AcousticParams the bake was made with, as a dict."""
         return self.meta["params"]
 
-    def _check(self, s: int, r: int) -> int:
+    def ensure(self, indices: Iterable[int] | None = None, num_workers: int = 2, progress: bool = True) -> None:
+        """Bake the sources of ``indices`` (all: None) not baked yet, over ``num_workers`` processes."""
+        wanted = range(self.num_sources) if indices is None else indices
+        self.store.ensure([i for i in wanted if not (0 <= i < self.num_sources and self._arrays[i] is not None)],
+                          num_workers, progress)
+
+    def source_arrays(self, s: int) -> dict[str, np.ndarray]:
+        """Everything baked for source ``s`` (:data:`SOURCE_KEYS`), read or baked on first use."""
+        arrays = self._arrays[s]
+        if arrays is None:
+            arrays = self.store.load(s)
+            missing = SOURCE_KEYS - set(arrays)
+            if missing:
+                raise MjavError(f"acoustic bake {self.path or '(in memory)'}: source {s} lacks arrays {sorted(missing)}")
+            self._arrays[s] = arrays
+        return arrays
+
+    def _check(self, s: int, r: int) -> dict[str, np.ndarray]:
         if not (0 <= s < self.num_sources and 0 <= r < self.num_receivers):
             raise IndexError(f"pair (source {s}, receiver {r}) outside the bake's "
                              f"{self.num_sources} x {self.num_receivers}")
-        return int(s) * self.num_receivers + int(r)
+        return self.source_arrays(int(s))
 
     def arrivals(self, s: int, r: int) -> Arrivals:
         """Early arrivals of source ``s`` at receiver ``r``."""
-        p = self._check(s, r)
-        a, b = self.arrays["arr_offsets"][p], self.arrays["arr_offsets"][p + 1]
-        g = self.arrays
-        return Arrivals(g["arr_delay"][a:b].astype(np.float64), g["arr_energy"][a:b].astype(np.float64),
-                        g["arr_direction"][a:b].astype(np.float64), g["arr_order"][a:b])
+        g = self._check(s, r)
+        a, b = g["offsets"][r], g["offsets"][r + 1]
+        return Arrivals(g["delay"][a:b].astype(np.float64), g["energy"][a:b].astype(np.float64),
+                        g["direction"][a:b].astype(np.float64), g["order"][a:b])
 
     def late(self, s: int, r: int) -> LateTail:
         """Late tail of source ``s`` at receiver ``r``."""
-        self._check(s, r)
-        g = self.arrays
-        return LateTail(g["late_energy"][s, r].astype(np.float64), g["late_tau"][s, r].astype(np.float64),
-                        g["late_onset"][s, r].astype(np.float64), g["late_sectors"][s, r].astype(np.float64))
+        g = self._check(s, r)
+        return LateTail(g["late_energy"][r].astype(np.float64), g["late_tau"][r].astype(np.float64),
+                        g["late_onset"][r].astype(np.float64), g["late_sectors"][r].astype(np.float64))
 
     def direct_visible(self, s: int, r: int) -> bool:
         """Whether receiver ``r`` sees source ``s`` (a direct arrival exists)."""
-        self._check(s, r)
-        return bool(self.arrays["direct_visible"][s, r])
+        return bool(self._check(s, r)["direct_visible"][r])
 
     @cached_property
     def _tree(self):

@@ -34,29 +34,31 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def prepare_scenes(cfg: dict, split: str) -> None:
+def prepare_scenes(cfg: dict, split: str, fixed: bool = False) -> None:
     """Run the task's sensors' ``prepare`` hooks (an audio task's acoustic bake) here, once, before the
     workers start (``mjav.suite.navigation_tasks.prepare_task``), on the scenes the domain's source lists
-    for the options the env workers pass (``mjav.scenes.sources.scene_refs``)."""
+    for the options the env workers pass (``mjav.scenes.sources.scene_refs``). ``fixed``: the envs play
+    the split's fixed episodes (an evaluation), so only what those episodes need is prepared."""
     from mjav.scenes.sources import scene_refs
     from mjav.suite.navigation_tasks import prepare_task, task_options
 
     e = cfg["env"]
     # the options as the env workers' tasks see them (mjav.envs.worker.SuiteEnvFactory, then the defaults)
-    options = {**task_options(e["task"], e["task_kwargs"]), "split": split}
+    kw = {**(e["task_kwargs"] or {}), "split": split, **({"episode_sampling": "fixed"} if fixed else {})}
+    options = task_options(e["task"], kw)
     if e["scenes"]:
         options["scene"] = list(e["scenes"])
-    prepare_task(e["task"], e["task_kwargs"], scene_refs(e["domain"], options))
+    prepare_task(e["task"], kw, scene_refs(e["domain"], options))
 
 
-def prepared_env_config(cfg: dict, split: str | None = None) -> dict:
+def prepared_env_config(cfg: dict, split: str | None = None, fixed: bool = False) -> dict:
     """``cfg`` ready to build its envs: options checked (a bad one is refused before any bake), the
-    split's scenes baked in this process, and the actor's encoder FLOPs set unless
-    ``env.task_kwargs.encoder_flops`` gives them."""
+    split's scenes baked in this process (for its fixed episodes only when ``fixed``), and the actor's
+    encoder FLOPs set unless ``env.task_kwargs.encoder_flops`` gives them."""
     from mjav.suite.navigation_tasks import task_options
 
     task_options(cfg["env"]["task"], cfg["env"]["task_kwargs"])
-    prepare_scenes(cfg, split or cfg["env"]["split"])
+    prepare_scenes(cfg, split or cfg["env"]["split"], fixed)
     if not (cfg["env"]["task_kwargs"] or {}).get("encoder_flops"):
         cfg = with_model_flops(cfg, split)
     return cfg
@@ -66,7 +68,7 @@ def make_env(cfg: dict, *, split: str | None = None, num_envs: int | None = None
              episode_stride: int | None = None, device: str | None = None) -> MjavVecEnv:
     """The config's MjavVecEnv (energy tracked when the config has a constraint); each observation is
     charged the FLOPs of the config's own actor unless ``env.task_kwargs.encoder_flops`` sets them."""
-    cfg = prepared_env_config(cfg, split)
+    cfg = prepared_env_config(cfg, split, fixed=episode_stride is not None)
     e = cfg["env"]
     constraint = cfg.get("constraint")
     return MjavVecEnv(

@@ -9,8 +9,9 @@ registration names:
 * ``make(options, physics)``: a Sensor for one scene's physics (built lazily, one per scene);
 * ``spec(options)``: its observation spec, known before any scene is built (the energy model and the
   reference encoder FLOPs are sized from it);
-* ``prepare(options, bundles, progress)``: optional work done once, ahead, in the main process for the
-  scene bundles a task will use (the spectrogram's acoustic bake), so env workers only read caches;
+* ``prepare(options, bundles, progress, episodes)``: optional work done once, ahead, in the main process for
+  the scene bundles a task will use (the spectrogram's acoustic bake), so env workers only read caches;
+  ``episodes`` is the fixed episode list the envs will play, or None when they draw at random;
 * the per-episode hook is the sensor's own ``set_episode(episode)`` method, if it has one
   (:class:`mjav.sensors.base.Sensor`), called by the task at every reset;
 * ``modality`` (``"image"``: (H, W, C), encoded by a CNN; ``"vector"``: fed as it is) and ``label``

@@ -2,15 +2,17 @@
 
 Sound sources are the scene's goal candidates (``Episode.goal_index`` is the source index), and
 receivers the navigable lattice, so one bake per scene serves every episode. Bakes are cached by
-content; the registration's ``prepare`` bakes ahead (the trainer calls it in its main process before it
-starts the environment workers, so they only read the cache instead of each baking the same scene).
+content, one file per source; the registration's ``prepare`` bakes ahead (the trainer calls it in its main
+process before it starts the environment workers, so they only read the cache instead of each baking
+the same scene; an evaluation's fixed episodes bake only their own sources), and a sensor bakes a
+source nobody baked ahead when an episode first plays it.
 The binaural engine (:mod:`mjav.sensors.audio`) is imported only when heard.
 """
 from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 import dm_env
 import numpy as np
@@ -40,8 +42,10 @@ class SpectrogramSensor:
         self.name = "spectrogram"
         self.output = output
         self.table_mode = table
-        self._shared = _scene_audio(scene_acoustics(physics.bundle, spacing), sound, head, heading_bin_deg, seed,
-                                    table)
+        # nothing baked ahead here: an episode's source is baked (in this process) when first heard, unless
+        # the prepare hook (or mjav-bake) baked it before
+        self._shared = _scene_audio(scene_acoustics(physics.bundle, spacing, ahead=()), sound, head,
+                                    heading_bin_deg, seed, table)
         self._sound, self._sound_key = sound, None
         self.source = 0
         self._play()  # the sound's table is attached (or baked, with table="bake") at construction
@@ -161,15 +165,21 @@ def _make(o: AudioOptions, physics) -> SpectrogramSensor:
                              o.audio_seed, o.spectrogram_table)
 
 
-def prepare_bundles(o: AudioOptions, bundles: list, progress: bool = True, num_workers: int = 2) -> list:
-    """Bake every bundle's acoustics ahead and, when ``o`` asks for it, its spectrogram table, verified in
-    full (rebuilt if corrupt). Returns the tables (empty unless ``spectrogram_table="bake"``)."""
+def prepare_bundles(o: AudioOptions, bundles: list, progress: bool = True, num_workers: int = 2,
+                    episodes: Sequence[Any] | None = None) -> list:
+    """Bake every bundle's acoustics ahead (the sources of ``episodes`` only, when given: a fixed set)
+    and, when ``o`` asks for it, its spectrogram table (every source), verified in full (rebuilt if
+    corrupt). Returns the tables (empty unless ``spectrogram_table="bake"``)."""
     from mjav.sensors.audio import BinauralAudio
     from mjav.sensors.spectrogram_table import spectrogram_table
 
     table, tables = o.table_key(), []
     for bundle in bundles:
-        acoustics = scene_acoustics(bundle, o.receiver_spacing, progress=progress)
+        ahead = None
+        if episodes is not None and table is None:
+            ahead = sorted({int(e.goal_index) for e in episodes if e.scene == bundle.scene.name})
+        acoustics = scene_acoustics(bundle, o.receiver_spacing, progress=progress, num_workers=num_workers,
+                                    ahead=ahead)
         if table is not None:
             audio = BinauralAudio(acoustics, table["sound"], head=table["head"],
                                   heading_bin_deg=table["heading_bin_deg"], seed=table["seed"], cache_size=1)

@@ -157,7 +157,7 @@ def _map_table(path: Path) -> np.ndarray:
 class _AudioRecipe:
     """What a bake worker needs to rebuild the BinauralAudio (picklable)."""
 
-    bake_path: str
+    store: Any  # the acoustic bake's mjav.acoustics.bake.SourceStore (its sources all baked)
     sound: Any  # a shipped sound's name or a float32 array
     head: Any
     heading_bin_deg: float
@@ -168,14 +168,14 @@ class _AudioRecipe:
         if audio.bake.path is None:
             raise ValueError("spectrogram tables need a cached acoustic bake (bake(..., use_cache=True))")
         sound = audio.sound_key if not audio.sound_key.startswith("array:") else np.asarray(audio.sound)
-        return cls(str(audio.bake.path), sound, audio.head, float(np.rad2deg(audio.heading_bin)), int(audio.seed))
+        return cls(audio.bake.store, sound, audio.head, float(np.rad2deg(audio.heading_bin)), int(audio.seed))
 
     def build(self) -> BinauralAudio:
         from mjav.acoustics.response import AcousticBake
-        from mjav.cache import load_npz
         from mjav.sensors.audio import BinauralAudio
 
-        bake = AcousticBake(load_npz(Path(self.bake_path)), Path(self.bake_path))
+        store = self.store
+        bake = AcousticBake(store.sources, store.receivers, store.meta, store, store.folder)
         return BinauralAudio(bake, self.sound, head=self.head, heading_bin_deg=self.heading_bin_deg,
                              seed=self.seed, cache_size=1)
 
@@ -215,6 +215,7 @@ def bake_table(audio: BinauralAudio, num_workers: int = 2, progress: bool = True
     shape = table_shape(audio)
     recipe = _AudioRecipe.of(audio)
     t0 = time.perf_counter()
+    audio.bake.ensure(None, num_workers=num_workers, progress=progress)  # every source, before the workers read them
     with atomic_file(path) as tmp:
         np.lib.format.open_memmap(tmp, mode="w+", dtype=TABLE_DTYPE, shape=shape).flush()
         crc = map_with_progress(_bake_source, range(shape[0]), _init_worker, (recipe, tmp), num_workers,

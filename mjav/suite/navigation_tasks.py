@@ -141,7 +141,9 @@ def navigation_env(domain: str, name: str, scene: SceneOptions, episodes: Episod
 
 
 # ---------------------------------------------------------------------- the registry's entry points
-def _split(task_name: str, kw: Mapping[str, Any] | None) -> dict[str, OptionGroup]:
+def task_groups(task_name: str, kw: Mapping[str, Any] | None) -> dict[str, OptionGroup]:
+    """``kw`` split into ``task_name``'s option groups by group name (``"scene"``, ``"episodes"``, a
+    sensor's ...), each checked (TaskOptionError naming the option); KeyError for an unknown task."""
     if task_name not in TASKS:
         raise KeyError(f"unknown task {task_name!r}; known: {', '.join(TASKS)}")
     return split_options(task_name, TASKS.groups(task_name), dict(kw or {}))
@@ -150,7 +152,7 @@ def _split(task_name: str, kw: Mapping[str, Any] | None) -> dict[str, OptionGrou
 def task_options(task_name: str, kw: dict | None) -> dict[str, Any]:
     """``kw`` merged over ``task_name``'s defaults, every option checked (TaskOptionError naming it);
     what a caller that bakes or spawns workers ahead of the task (the trainer) checks first."""
-    return merged(_split(task_name, kw).values())
+    return merged(task_groups(task_name, kw).values())
 
 
 def foreign_options(task_name: str, kw: Mapping[str, Any] | None) -> tuple[dict[str, Any], list[str]]:
@@ -165,13 +167,17 @@ def foreign_options(task_name: str, kw: Mapping[str, Any] | None) -> tuple[dict[
 
 def prepare_task(task_name: str, kw: dict | None, refs: list, progress: bool = True) -> None:
     """Run the ``prepare`` hook of each of the task's sensors that has one (the spectrogram's bake) on
-    the scenes ``refs``, here, once: the trainer calls it before it starts its env workers."""
-    groups = _split(task_name, kw)
+    the scenes ``refs``, here, once: the trainer calls it before it starts its env workers. The hooks
+    are told the episodes the task will play when they are a fixed set (``kw``'s ``split`` and
+    ``episode_sampling`` say), None when they are drawn at random."""
+    groups = task_groups(task_name, kw)
     hooks = [(info, o) for o in groups.values() for info in _registered_for(o) if info.prepare is not None]
     if hooks:
-        bundles = list(load_scenes(refs, groups["episodes"]).values())
+        scenes = load_scenes(refs, groups["episodes"])
+        planned = episodes_for(scenes, groups["scene"], groups["episodes"])
+        episodes = planned.episodes if isinstance(planned, FixedEpisodes) else None
         for info, o in hooks:
-            info.prepare(o, bundles, progress=progress)
+            info.prepare(o, list(scenes.values()), progress=progress, episodes=episodes)
 
 
 def _registered_for(options: OptionGroup) -> list[SensorInfo]:
@@ -183,7 +189,7 @@ def _registered_for(options: OptionGroup) -> list[SensorInfo]:
 
 def make(domain: str, task_name: str, kw: dict, env_kw: dict) -> Environment:
     """Call the registered factory of ``task_name`` with ``kw`` split into its option groups."""
-    return TASKS[task_name](domain, **_split(task_name, kw), environment_kwargs=env_kw)
+    return TASKS[task_name](domain, **task_groups(task_name, kw), environment_kwargs=env_kw)
 
 
 # ---------------------------------------------------------------------- the tasks
