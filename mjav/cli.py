@@ -25,7 +25,7 @@ def bake_main(argv: list[str] | None = None) -> None:
 
     The scenes are the domain's (``--domain``, a scene source of ``mjav.scenes.sources``): ``--scene``
     names them, else ``--split`` lists them; each is baked at the points the audio sensor bakes it at
-    (``mjav.acoustics.points.scene_acoustics`` of its scene bundle), so training reads the same cache file.
+    (``mjav.acoustics.points.scene_acoustics`` of its scene bundle), so training reads the same cache folder.
     """
     import argparse
     import logging

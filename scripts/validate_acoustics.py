@@ -130,14 +130,18 @@ def bake_report(name: str, spacing: float, workers: int) -> None:
     t0 = time.perf_counter()
     b = bake(scene, src, rec, num_workers=workers)
     wall = time.perf_counter() - t0
-    size = b.path.stat().st_size / 2**20
+    size = sum(f.stat().st_size for f in b.path.glob("*.npz")) / 2**20  # one file per source
+    per_source = [b.source_arrays(s) for s in range(b.num_sources)]
+    arrivals = sum(int(a["offsets"][-1]) for a in per_source)
+    visible = np.mean([a["direct_visible"].mean() for a in per_source])
+    tau = np.concatenate([a["late_tau"] for a in per_source])  # (S * R, bands)
     lo, hi = scene.bounds
     print(f"bake {name} ({(hi[0] - lo[0]) * (hi[1] - lo[1]):.0f} m2 bounds, {len(scene.faces)} faces): "
           f"{len(src)} sources x {len(rec)} receivers in {wall:.1f} s wall with {workers} workers, "
           f"cache {size:.2f} MiB")
-    print(f"  arrivals per pair {len(b.arrays['arr_delay']) / (len(src) * len(rec)):.1f}, "
-          f"direct visible {100 * b.arrays['direct_visible'].mean():.0f}% of pairs, "
-          f"median tail RT60 per band {np.round(np.median(b.arrays['late_tau'], (0, 1)) * 6 * np.log(10), 2)}")
+    print(f"  arrivals per pair {arrivals / (len(src) * len(rec)):.1f}, "
+          f"direct visible {100 * visible:.0f}% of pairs, "
+          f"median tail RT60 per band {np.round(np.median(tau, 0) * 6 * np.log(10), 2)}")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -207,5 +207,7 @@ def test_the_trainers_pre_bake_runs_the_tasks_sensors_prepare_hooks(two_rooms, m
     kw = {"receiver_spacing": 1.0, "num_goals": 6, "episode_sampling": "fixed", "num_episodes": 2}
     groups = task_groups("audiopointgoal_blind", kw)
     played = episodes_for(load_scenes([two_rooms], groups["episodes"]), groups["scene"], groups["episodes"]).episodes
-    prepare_task("audiopointgoal_blind", kw, [two_rooms])
+    prepare_task("audiopointgoal_blind", kw, [two_rooms], shared_episodes=True)
     assert len(played) == 2 and baked[-1][2] == sorted({e.goal_index for e in played})
+    prepare_task("audiopointgoal_blind", kw, [two_rooms])  # a fixed set per env (no stride): any goal
+    assert baked[-1][2] is None

@@ -175,7 +175,7 @@ def test_trainer_prebakes_the_scenes_its_domain_lists(monkeypatch, registered, o
 
     calls = []
     monkeypatch.setattr(mjav.suite.navigation_tasks, "prepare_task",
-                        lambda task, kw, scenes: calls.append((scenes, kw)))
+                        lambda task, kw, scenes, **options: calls.append((scenes, kw)))
     registered("boxes", lambda options: [dataclasses.replace(open_room, name=f"boxes_{options['split']}")])
     env = {"domain": "boxes", "task": "audiopointgoal", "scenes": None, "task_kwargs": {"num_goals": 8}}
     prepare_scenes({"env": env}, "val")

@@ -258,6 +258,7 @@ class SourceStore:
                                     (self.scene_arrays, self.table, self.receivers, self.params, self.sources, folder),
                                     num_workers, desc=f"acoustics {self.meta['scene']}", unit="source",
                                     progress=progress)
+        _WORKER.clear()  # a map run in this process (one worker or one source) leaves its ray engine there
         if folder is None:
             self._held.update(zip(missing, results))
             results = [float(r["escaped"].max()) for r in results]

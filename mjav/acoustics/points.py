@@ -3,7 +3,7 @@
 Source ``i`` is the scene's goal candidate ``i`` (``Episode.goal_index``), at ``source_height``
 above the floor; receivers (the robot's ears) are the navigable lattice at ``spacing``, at
 ``ear_height``. The sensor (``mjav.sensors.spectrogram``), the trainer's pre-bake and ``mjav-bake``
-(``mjav.cli.bake_main``) all bake through :func:`scene_acoustics`, so they name the same cache file.
+(``mjav.cli.bake_main``) all bake through :func:`scene_acoustics`, so they name the same cache folder.
 Only scenes-level modules are imported here (the navigation grid and the goal candidates).
 """
 from __future__ import annotations

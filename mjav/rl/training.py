@@ -37,8 +37,8 @@ def seed_everything(seed: int) -> None:
 def prepare_scenes(cfg: dict, split: str, fixed: bool = False) -> None:
     """Run the task's sensors' ``prepare`` hooks (an audio task's acoustic bake) here, once, before the
     workers start (``mjav.suite.navigation_tasks.prepare_task``), on the scenes the domain's source lists
-    for the options the env workers pass (``mjav.scenes.sources.scene_refs``). ``fixed``: the envs play
-    the split's fixed episodes (an evaluation), so only what those episodes need is prepared."""
+    for the options the env workers pass (``mjav.scenes.sources.scene_refs``). ``fixed``: the envs share
+    the split's one fixed episode set (an evaluation's strided envs), so only what it needs is prepared."""
     from mjav.scenes.sources import scene_refs
     from mjav.suite.navigation_tasks import prepare_task, task_options
 
@@ -48,7 +48,7 @@ def prepare_scenes(cfg: dict, split: str, fixed: bool = False) -> None:
     options = task_options(e["task"], kw)
     if e["scenes"]:
         options["scene"] = list(e["scenes"])
-    prepare_task(e["task"], kw, scene_refs(e["domain"], options))
+    prepare_task(e["task"], kw, scene_refs(e["domain"], options), shared_episodes=fixed)
 
 
 def prepared_env_config(cfg: dict, split: str | None = None, fixed: bool = False) -> dict:

@@ -165,17 +165,22 @@ def foreign_options(task_name: str, kw: Mapping[str, Any] | None) -> tuple[dict[
     return {k: v for k, v in kw.items() if k not in dropped}, dropped
 
 
-def prepare_task(task_name: str, kw: dict | None, refs: list, progress: bool = True) -> None:
+def prepare_task(task_name: str, kw: dict | None, refs: list, progress: bool = True, *,
+                 shared_episodes: bool = False) -> None:
     """Run the ``prepare`` hook of each of the task's sensors that has one (the spectrogram's bake) on
-    the scenes ``refs``, here, once: the trainer calls it before it starts its env workers. The hooks
-    are told the episodes the task will play when they are a fixed set (``kw``'s ``split`` and
-    ``episode_sampling`` say), None when they are drawn at random."""
+    the scenes ``refs``, here, once: the trainer calls it before it starts its env workers.
+
+    ``shared_episodes``: every env plays the one fixed episode set of ``kw`` over ``refs`` (an
+    evaluation's strided envs), and the hooks are given its episodes, to prepare only what they need;
+    otherwise they are given None and prepare for any episode (random ones, or a fixed set per env)."""
     groups = task_groups(task_name, kw)
     hooks = [(info, o) for o in groups.values() for info in _registered_for(o) if info.prepare is not None]
     if hooks:
         scenes = load_scenes(refs, groups["episodes"])
-        planned = episodes_for(scenes, groups["scene"], groups["episodes"])
-        episodes = planned.episodes if isinstance(planned, FixedEpisodes) else None
+        episodes = None
+        if shared_episodes:
+            planned = episodes_for(scenes, groups["scene"], groups["episodes"])
+            episodes = planned.episodes if isinstance(planned, FixedEpisodes) else None
         for info, o in hooks:
             info.prepare(o, list(scenes.values()), progress=progress, episodes=episodes)
 
