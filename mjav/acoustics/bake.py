@@ -173,8 +173,7 @@ def bake(scene: Scene, sources, receivers, params: AcousticParams | None = None,
     folder = keyed_cache_file("acoustics", scene.name, key, "") if use_cache else None
     loaded = _LOADED.get(str(folder)) if folder is not None else None
     if loaded is None:  # the envs of a worker read a scene's bake once and share it (it is read-only)
-        store = SourceStore(scene, table, src, rec, params, key, folder)
-        loaded = AcousticBake(src, rec, store.meta, store, folder)
+        loaded = SourceStore(scene, table, src, rec, params, key, folder).open()
         if folder is not None:
             _LOADED[str(folder)] = loaded
         else:
@@ -221,11 +220,19 @@ class SourceStore:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_baker": None, "_held": {}}
 
+    def open(self) -> AcousticBake:
+        """A bake reading its sources from this store (nothing is read before a source is used)."""
+        return AcousticBake(self.sources, self.receivers, self.meta, self, self.folder)
+
+    def _read(self, i: int) -> dict[str, np.ndarray] | None:
+        """Source ``i``'s file, verified; None when absent or damaged (then after a one-line warning)."""
+        return None if self.folder is None else read_cache(source_file(self.folder, i), load_npz)
+
     def load(self, i: int) -> dict[str, np.ndarray]:
         """Source ``i``'s arrays: held, read from its file, or baked here (and saved) when absent or damaged."""
         arrays = self._held.pop(i, None)
-        if arrays is None and self.folder is not None:
-            arrays = read_cache(source_file(self.folder, i), load_npz)
+        if arrays is None:
+            arrays = self._read(i)
         if arrays is None:
             t0 = time.perf_counter()
             if self._baker is None:
@@ -245,8 +252,8 @@ class SourceStore:
             if not 0 <= i < len(self.sources):
                 raise IndexError(f"source {i} outside the bake's {len(self.sources)} sources")
         for i in wanted:  # a file is read (and verified) once: what bake() reads, the first load() takes
-            if self.folder is not None and i not in self._held:
-                arrays = read_cache(source_file(self.folder, i), load_npz)
+            if i not in self._held:
+                arrays = self._read(i)
                 if arrays is not None:
                     self._held[i] = arrays
         missing = [i for i in wanted if i not in self._held]

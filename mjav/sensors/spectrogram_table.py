@@ -171,12 +171,9 @@ class _AudioRecipe:
         return cls(audio.bake.store, sound, audio.head, float(np.rad2deg(audio.heading_bin)), int(audio.seed))
 
     def build(self) -> BinauralAudio:
-        from mjav.acoustics.response import AcousticBake
         from mjav.sensors.audio import BinauralAudio
 
-        store = self.store
-        bake = AcousticBake(store.sources, store.receivers, store.meta, store, store.folder)
-        return BinauralAudio(bake, self.sound, head=self.head, heading_bin_deg=self.heading_bin_deg,
+        return BinauralAudio(self.store.open(), self.sound, head=self.head, heading_bin_deg=self.heading_bin_deg,
                              seed=self.seed, cache_size=1)
 
 
