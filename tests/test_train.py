@@ -107,6 +107,18 @@ def test_eval_writes_json_and_table(run: Path) -> None:
     assert json.loads(rand.read_text())["episodes"] == json.loads(again.read_text())["episodes"], "deterministic"
 
 
+def test_a_bad_action_distribution_option_is_one_line_naming_the_key(tmp_path: Path) -> None:
+    """A distribution option the class refuses (a prior of the wrong length) or does not take is a
+    one-line error naming runner.actor.distribution_cfg, not a traceback from inside the model."""
+    tiny = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=2", "--set", "runner.num_steps_per_env=2",
+            "--log-dir", str(tmp_path), "--iterations", "1"]
+    for option, message in (("initial_probs=[1, 2]", "initial_probs must be 4 positive numbers, got \\[1, 2\\]"),
+                            ("temperature=2", "unexpected keyword argument 'temperature'")):
+        with pytest.raises(SystemExit, match=r"^mjav-train: runner.actor.distribution_cfg "
+                                             r"\(mjav.rl.distributions:CategoricalDistribution\): .*" + message):
+            train_main([*tiny, "--set", f"runner.actor.distribution_cfg.{option}", "--run-name", option[:4]])
+
+
 def test_bad_checkpoint_is_a_clear_error(run: Path, tmp_path: Path) -> None:
     bad = tmp_path / "model_0.pt"
     bad.write_bytes(b"not a checkpoint")

@@ -153,8 +153,10 @@ def apply_overrides(cfg: dict, overrides: list[str]) -> dict:
                 else:
                     raise ConfigError(f"override {text!r}: no section {'.'.join(path[:i + 1])!r} in the config")
             node = node[part]
-        # task_kwargs / environment_kwargs / constraint are free-form; elsewhere keys must exist
-        free = any(p in ("task_kwargs", "environment_kwargs", "constraint", "obs_groups", "encoders") for p in path[:-1])
+        # task_kwargs / environment_kwargs / constraint / a distribution's class options are free-form;
+        # elsewhere keys must exist
+        free = any(p in ("task_kwargs", "environment_kwargs", "constraint", "obs_groups", "encoders", "distribution_cfg")
+                   for p in path[:-1])
         if path[-1] not in node and not free:
             raise ConfigError(f"override {text!r}: unknown key {'.'.join(path)!r}")
         current = node.get(path[-1])

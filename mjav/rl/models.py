@@ -17,6 +17,7 @@ from rsl_rl.modules.distribution import Distribution
 from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
+from mjav.errors import ConfigError
 from mjav.rl.encoders import MultimodalTrunk
 
 
@@ -100,7 +101,10 @@ class MultimodalRecurrentPolicy(_RecurrentModel):
         )
         if distribution_cfg is not None:
             dist_class, dist_cfg = resolve_class(distribution_cfg)
-            self.distribution = dist_class(output_dim, **dist_cfg)
+            try:
+                self.distribution = dist_class(output_dim, **dist_cfg)
+            except (TypeError, ValueError) as exc:  # an option the class does not take, or a bad value
+                raise ConfigError(f"runner.actor.distribution_cfg ({distribution_cfg.get('class_name')}): {exc}") from None
             self.head = nn.Linear(rnn_hidden_dim, self.distribution.input_dim)
             self.distribution.init_mlp_weights(self.head)
         else:
