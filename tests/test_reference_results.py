@@ -66,8 +66,8 @@ def test_the_shipped_evaluation_is_what_the_shipped_policy_does_now(agent):
     On the campaign's machine they repeat exactly. Another CPU computes the same bf16 convolutions in
     another order (oneDNN emulates bf16 without AMX), which may flip a sampled action on a step whose
     draw lies at a probability boundary; that episode then goes its own way. So at least 3 of 4 episodes
-    must repeat step for step, and those must repeat their SPL, path and energy; a change to the code
-    moves nearly all of them. Measured on the shipped 2M audio-visual agent: 16 of 16 repeat under bf16
+    must repeat step for step (as many steps, the same end, path, SPL, collisions and energy); a change
+    to the code moves nearly all of them. Measured on the shipped 2M audio-visual agent: 16 of 16 repeat under bf16
     on the campaign's machine, and still 12 of 16 under fp32 (a larger change of arithmetic than
     another CPU's bf16).
     """
@@ -77,14 +77,25 @@ def test_the_shipped_evaluation_is_what_the_shipped_policy_does_now(agent):
     fresh = evaluate(cfg, str(out / "policy.pt"), RERUN, "test", num_envs=16, seed=0)
     pairs = list(zip(report["episodes"][:RERUN], fresh["episodes"], strict=True))
     assert [n["episode_id"] for _, n in pairs] == [o["episode_id"] for o, _ in pairs]
-    same = [(o, n) for o, n in pairs if (o["num_steps"], o["success"]) == (n["num_steps"], n["success"])]
-    moved = [f"{o['episode_id']}: {o['num_steps']} -> {n['num_steps']} steps" for o, n in pairs if (o, n) not in same]
-    assert len(same) >= RERUN * 3 // 4, (
+    # an episode repeats when every figure of it does: on another CPU an episode that went its own way can
+    # still end after as many steps, and even walk as far (turns add no path), e.g. on a 2-core AMD EPYC
+    # with bf16 emulated, the audio-visual agent's office_4:3002:0 (7.67 m shipped, 7.04 m there) and
+    # apartment_2:3000:3 (the same path, 3,428.6 J shipped, 3,432.7 J there), in as many steps
+    moved = [f"{o['episode_id']}: {why}" for o, n in pairs if (why := _moved(o, n))]
+    assert RERUN - len(moved) >= RERUN * 3 // 4, (
         f"{agent}: {len(moved)} of {RERUN} shipped test episodes moved ({'; '.join(moved[:4])}): the code no longer "
         f"gives docs/results/reference/{agent}/eval_test.json; rerun the campaign's evaluation (docs/campaign.md)")
-    for old, new in same:
-        for key in ("spl", "path_length", "collisions", "energy_joules", "energy_sensing", "energy_compute",
-                    "energy_motion"):
-            if key in old:
-                assert new[key] == pytest.approx(old[key], rel=1e-3, abs=1e-6), (
-                    f"{agent}: {key} of {old['episode_id']} moved from the shipped {old[key]} to {new[key]}")
+
+
+#: what a repeated episode repeats, beyond its steps and its end
+REPEATED = ("spl", "path_length", "collisions", "energy_joules", "energy_sensing", "energy_compute", "energy_motion")
+
+
+def _moved(old: dict, new: dict) -> str | None:
+    """How a rerun episode differs from the shipped one (None when it repeats it)."""
+    if (old["num_steps"], old["success"]) != (new["num_steps"], new["success"]):
+        return f"{old['num_steps']} -> {new['num_steps']} steps, success {old['success']} -> {new['success']}"
+    for key in REPEATED:
+        if key in old and new[key] != pytest.approx(old[key], rel=1e-3, abs=1e-6):
+            return f"{key} {old[key]:.6g} -> {new[key]:.6g}"
+    return None
