@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from mjav.envs.vec import MjavVecEnv
+from mjav.errors import ConfigError
 from mjav.rl.config import build_config, load_config
 from mjav.rl.constrained import LagrangianEnergy
 from mjav.rl.cli import eval_main
@@ -15,6 +16,10 @@ from mjav.rl.cli import train_main
 from mjav.rl.training import env_factory, make_env, train_cfg
 from mjav.rl.checkpoints import CheckpointError, load_checkpoint
 from mjav.rl.runner import MjavRunner
+
+
+#: the smallest PointGoal training run: two envs, two steps per env and iteration
+TINY_POINTGOAL = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=2", "--set", "runner.num_steps_per_env=2"]
 
 
 @pytest.fixture(scope="module")
@@ -67,9 +72,8 @@ def test_a_resumed_run_draws_new_training_episodes_and_a_repeat_draws_the_same(t
 
     real_make_env = training.make_env
     monkeypatch.setattr(training, "make_env", recording_make_env)
-    tiny = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=2", "--set", "runner.num_steps_per_env=2"]
     for name in ("a", "b"):  # the same run twice: segment 0, then resumed after iteration 0
-        assert train_main([*tiny, "--log-dir", str(tmp_path), "--run-name", name, "--iterations", "1"]) == 0
+        assert train_main([*TINY_POINTGOAL, "--log-dir", str(tmp_path), "--run-name", name, "--iterations", "1"]) == 0
         assert train_main(["--resume", str(tmp_path / "pointgoal" / name), "--iterations", "2"]) == 0
     cfg = load_config(tmp_path / "pointgoal" / "a" / "config.yaml")
     weights = load_checkpoint(str(tmp_path / "pointgoal" / "a" / "model_0.pt"))
@@ -109,14 +113,17 @@ def test_eval_writes_json_and_table(run: Path) -> None:
 
 def test_a_bad_action_distribution_option_is_one_line_naming_the_key(tmp_path: Path) -> None:
     """A distribution option the class refuses (a prior of the wrong length) or does not take is a
-    one-line error naming runner.actor.distribution_cfg, not a traceback from inside the model."""
-    tiny = ["--preset", "pointgoal", "--budget", "test", "--set", "env.num_envs=2", "--set", "runner.num_steps_per_env=2",
-            "--log-dir", str(tmp_path), "--iterations", "1"]
+    one-line error naming runner.actor.distribution_cfg, not a traceback from inside the model; an
+    option it does not take is caught with the config, before a run folder or an env worker exists."""
+    tiny = [*TINY_POINTGOAL, "--log-dir", str(tmp_path), "--iterations", "1"]
     for option, message in (("initial_probs=[1, 2]", "initial_probs must be 4 positive numbers, got \\[1, 2\\]"),
                             ("temperature=2", "unexpected keyword argument 'temperature'")):
         with pytest.raises(SystemExit, match=r"^mjav-train: runner.actor.distribution_cfg "
                                              r"\(mjav.rl.distributions:CategoricalDistribution\): .*" + message):
             train_main([*tiny, "--set", f"runner.actor.distribution_cfg.{option}", "--run-name", option[:4]])
+    assert not (tmp_path / "pointgoal" / "temp").exists()
+    with pytest.raises(ConfigError, match=r"^runner.actor.distribution_cfg .*unexpected keyword argument 'temperature'"):
+        build_config("pointgoal", "test", ["runner.actor.distribution_cfg.temperature=2"])
 
 
 def test_bad_checkpoint_is_a_clear_error(run: Path, tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
 from __future__ import annotations
 
 import copy
+import inspect
 import os
 import re
 import sys
@@ -238,12 +239,27 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
     _validate_device(cfg["device"])
     _validate_task_kwargs(cfg["env"])
     check_class_names(cfg, allow_any_class, ConfigError)
+    _validate_distribution(runner["actor"].get("distribution_cfg"))
     constraint = cfg.get("constraint")
     if constraint is not None:
         if not (isinstance(constraint.get("budget_joules"), (int, float)) and constraint["budget_joules"] > 0):
             raise ConfigError(f"constraint.budget_joules must be > 0 joules, got {constraint.get('budget_joules')!r}")
         if constraint.get("lambda_lr", 0.0) < 0 or constraint.get("lambda_max", 1.0) <= 0:
             raise ConfigError("constraint.lambda_lr must be >= 0 and constraint.lambda_max > 0")
+
+
+def _validate_distribution(distribution_cfg: dict | None) -> None:
+    """An option the action distribution does not take, as a ConfigError before any env worker starts
+    (the model builds the distribution only after the envs report their action count)."""
+    if not distribution_cfg:
+        return
+    from rsl_rl.utils import resolve_class
+
+    dist_class, options = resolve_class(dict(distribution_cfg))
+    try:
+        inspect.signature(dist_class).bind(2, **options)  # output_dim: known only once the envs run
+    except TypeError as exc:
+        raise ConfigError(f"runner.actor.distribution_cfg ({distribution_cfg.get('class_name')}): {exc}") from None
 
 
 def _validate_task_kwargs(env: dict) -> None:
