@@ -3,7 +3,7 @@
     python scripts/probe_actions.py RUN_FOLDER [--envs 4] [--steps 400]
 
 Loads the newest readable checkpoint of a run folder (or a checkpoint file with config.yaml beside
-it), plays ``--steps`` steps in ``--envs`` val envs with its stochastic policy, and prints the mean
+it, or a campaign results folder's shipped ``policy.pt``), plays ``--steps`` steps in ``--envs`` val envs with its stochastic policy, and prints the mean
 probability of each action, the stop probability's quantiles, and the stop probability by distance
 to the goal (from the ``pointgoal`` observation). For an 8-action agent (it schedules depth) the stop
 probability is that of both actions that end the episode: stop, and stop with a depth request.
@@ -22,7 +22,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
-from mjav.rl.checkpoints import newest_readable  # noqa: E402
+from mjav.rl.checkpoints import EXPORTED_POLICY, checkpoint_files, newest_readable  # noqa: E402
 from mjav.rl.config import load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
@@ -33,7 +33,8 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
     folder = run if run.is_dir() else run.parent
     cfg = load_config(folder / "config.yaml")
-    found, state, _ = newest_readable(run)
+    shipped = run / EXPORTED_POLICY
+    found, state, _ = newest_readable(shipped if run.is_dir() and not checkpoint_files(run) and shipped.is_file() else run)
     if state is None:
         raise SystemExit(f"probe_actions: no readable checkpoint in {run}")
     print(f"checkpoint {found}")

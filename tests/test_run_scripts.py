@@ -36,6 +36,24 @@ def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
     assert abs(probs.sum(1) - 1).max() < 1e-5 and (dist >= 0).all()
 
 
+def test_probe_actions_reads_a_shipped_results_folder(tiny_run, tmp_path):
+    """A campaign results folder (fp16 ``policy.pt`` + ``config.yaml``, no checkpoints) probes as its run does."""
+    import shutil
+
+    import numpy as np
+
+    from mjav.rl.checkpoints import checkpoint_files
+    from train.shipped_weights import export_weights
+
+    export_weights(checkpoint_files(tiny_run)[-1], tmp_path, frames=32)
+    shutil.copy(tiny_run / "config.yaml", tmp_path / "config.yaml")
+    probe = load_script("probe_actions").probe
+    (shipped, shipped_dist), (run, run_dist) = probe(tmp_path, envs=1, steps=2), probe(tiny_run, envs=1, steps=2)
+    # the first observation is the same episode's; later ones may part where fp16 rounding flips a sample
+    assert shipped.shape == run.shape == (2, 4) and shipped_dist[0] == run_dist[0]
+    assert 0 < np.abs(shipped[0] - run[0]).max() < 0.01  # the fp16 actor, not the run's fp32 checkpoint
+
+
 def test_probe_actions_counts_both_stops_of_a_depth_scheduling_agent():
     import numpy as np
 
