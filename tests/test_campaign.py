@@ -352,6 +352,19 @@ def test_the_shipped_tables_have_a_cell_per_column():
     _assert_rows_fit_their_headers(readme.read_text())
 
 
+def test_the_shipped_results_readme_is_what_the_tables_give():
+    """docs/results/reference/README.md is regenerated from the shipped reports: a change to the tables'
+    code (or a report) without regenerating it fails here."""
+    from pathlib import Path
+
+    from train.campaign import ORDER
+    from train.reference_tables import reference_readme
+
+    results = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
+    assert (results / "README.md").read_text() == reference_readme(results, ORDER, draw=False), (
+        "docs/results/reference/README.md is stale: regenerate it with reference_readme (docs/campaign.md)")
+
+
 def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path, capsys):
     """A worker killed mid-run (the OOM killer, 2026-12-16): one line, and an exit code a supervisor can
     tell from a config error (1), so it can start the campaign again."""
@@ -436,3 +449,26 @@ def test_the_tables_and_bounds_follow_each_agent_as_it_lands(tmp_path, monkeypat
     assert seen[0][1] == "" and "| PointGoal | Depth | 64 | 0.500 [" in seen[1][1], "README written after pointgoal"
     assert "AudioPointGoal-Blind | Audio | 64 | 0.500 [" in (tmp_path / "results" / "README.md").read_text()
     assert bounds[0] == 1, "the bounds right after the first agent, before the second starts"
+
+
+def test_the_goal_section_prices_depth_never_on_and_compares_per_step(tmp_path):
+    """Against the goal: each scheduling agent's SPL gap and sensing + compute saving per episode and per
+    step, and the floor depth never on leaves on the always-on agent's episodes (camera at standby)."""
+    from mjav.energy import EnergyProfile
+    from train.reference_tables import reference_readme
+
+    depth = EnergyProfile.default().sensors["depth"]
+    on = [{"spl": 0.5, "success": 1.0, "num_steps": 10, "energy_sensing": 12.0, "energy_compute": 30.0,
+           "energy_depth": 10.0, "energy_joules": 100.0, "energy_motion": 58.0}] * 2
+    scheduled = [{**on[0], "spl": 0.46, "num_steps": 5, "energy_sensing": 3.0, "energy_compute": 15.0,
+                  "energy_depth": 1.0, "depth_request_rate": 0.2, "depth_requests": 1}] * 2
+    for agent, eps in (("audiopointgoal", on), ("scheduled", scheduled)):
+        (tmp_path / agent).mkdir()
+        (tmp_path / agent / "eval_test.json").write_text(json.dumps(
+            {"frames": 64, "episodes": eps, "mean": {k: v for k, v in eps[0].items() if isinstance(v, float)}}))
+    text = reference_readme(tmp_path, ("audiopointgoal", "scheduled"))
+    _assert_rows_fit_their_headers(text)
+    # 18 J against 42 J per episode (57.1% less); 3.6 J against 4.2 J per step (14.3% less); 0.2 requests per step
+    assert "| AudioPointGoal-Sparse, learned | -0.040 | 0.200 (0.200) | 18.0 (57.1%) | 3.600 (14.3%) |" in text
+    floor = 42.0 - 10.0 * (1 - depth.off_power_w / depth.power_w)
+    assert f"depth never on would leave {floor:.1f} J, {1 - floor / 42.0:.1%} less" in text

@@ -13,7 +13,9 @@ import math
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from mjav.energy import DEFAULT_PROFILE, EnergyProfile
 from mjav.results import bootstrap_interval, pooled_rates
 from train.curves import read_curve
 
@@ -66,8 +68,9 @@ def _rates(report: dict) -> tuple[str, str]:
     return out[0], out[1]
 
 
-def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
-    """The results folder's README (see the module docstring)."""
+def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = True) -> str:
+    """The results folder's README (see the module docstring); ``draw=False`` leaves ``spl_vs_frames.png``
+    as it is (a test comparing the shipped README)."""
     results_dir = Path(results_dir)
     reports = {a: read_report(results_dir / a / "eval_test.json") for a in agents}
     done = {a: r for a, r in reports.items() if r is not None}
@@ -106,14 +109,75 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...]) -> str:
                       f"{_mean(r, 'energy_motion')})")
             cells = f"{int(r.get('frames', 0)):,} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {request} | {on} | {energy}"
         lines.append(f"| {label} | {cells} | {_ref(s)} | {_ref(spl)} | {_ref(rate)} |")
+    lines += goal_section(done, results_dir)
     lines += ["", "## Bounds on the same test episodes", "", "| policy | Success | SPL | energy J |", "|---|---|---|---|"]
     for name in ("oracle", "random"):
         r = read_report(results_dir / "baselines" / f"{name}.json")
         if r is not None:
             lines.append(f"| {r['agent']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {_mean(r, 'energy_joules')} |")
-    if plot_curves(results_dir, agents):
+    if plot_curves(results_dir, agents) if draw else any(read_curve(results_dir / a / "curve.csv") for a in agents):
         lines += ["", "## SPL on val episodes against frames", "", "![SPL against frames](spl_vs_frames.png)"]
     return "\n".join(lines) + "\n"
+
+
+def _sensing_compute(report: dict) -> tuple[float, float]:
+    """(sensing + compute J per episode, the same per step pooled over every step of every episode)."""
+    eps = report["episodes"]
+    total = sum(float(e["energy_sensing"]) + float(e["energy_compute"]) for e in eps)
+    return total / len(eps), total / max(sum(int(e["num_steps"]) for e in eps), 1)
+
+
+def depth_off_floor(report: dict, profile: EnergyProfile) -> float:
+    """Sensing + compute J per episode of ``report``'s episodes had depth never been on: each episode's
+    depth energy at the camera's standby power instead (an always-on agent's ``energy_depth`` is
+    ``power_w`` times its time). The depth encoder's FLOPs (2 mJ a step on the default profile) stay in."""
+    depth = profile.sensors["depth"]
+    keep = depth.off_power_w / depth.power_w
+    eps = report["episodes"]
+    return sum(float(e["energy_sensing"]) + float(e["energy_compute"]) - float(e["energy_depth"]) * (1 - keep)
+               for e in eps) / len(eps)
+
+
+def _profile_of(results_dir: Path, agent: str) -> EnergyProfile:
+    """The energy profile ``agent``'s shipped config evaluated with (the default when it names none)."""
+    try:
+        kwargs = (yaml.safe_load((results_dir / agent / "config.yaml").read_text()) or {})["env"]["task_kwargs"] or {}
+    except (OSError, KeyError, TypeError):
+        kwargs = {}
+    return EnergyProfile.load(kwargs.get("energy_profile") or DEFAULT_PROFILE)
+
+
+def goal_section(done: dict[str, dict], results_dir: Path) -> list[str]:
+    """The issue's goal for the depth-scheduling agents against the always-on one, and what the energy
+    model lets any policy save on episodes as long as the always-on agent's."""
+    always_on = done.get("audiopointgoal")
+    rows = [a for a in TABLE2[1:] if a in done]
+    if always_on is None or not rows or not all("energy_depth" in e for e in always_on["episodes"]):
+        return []
+    base_spl = float(np.mean([float(e["spl"]) for e in always_on["episodes"]]))
+    base_episode, base_step = _sensing_compute(always_on)
+    profile = _profile_of(results_dir, "audiopointgoal")
+    depth = profile.sensors["depth"]
+    floor = depth_off_floor(always_on, profile)
+    lines = ["", "## Against the goal", "",
+             "The goal for the depth-scheduling agent: SPL within 0.02 of the always-on agent's, depth requested "
+             "on at most 25% of actions, at least 60% less sensing + compute energy per episode.", "",
+             "| agent | SPL minus the always-on agent's | depth requests / action | sensing + compute J per episode "
+             "(less than always-on) | per step (less than always-on) |", "|---|---|---|---|---|"]
+    for a in rows:
+        r = done[a]
+        spl = float(np.mean([float(e["spl"]) for e in r["episodes"]]))
+        episode, step = _sensing_compute(r)
+        request, _ = _rates(r)
+        lines.append(f"| {REFERENCE[a][0]} | {spl - base_spl:+.3f} | {request} | {episode:.1f} "
+                     f"({1 - episode / base_episode:.1%}) | {step:.3f} ({1 - step / base_step:.1%}) |")
+    lines += ["", f"On the always-on agent's own episodes ({base_episode:.1f} J of sensing + compute), depth never "
+              f"on would leave {floor:.1f} J, {1 - floor / base_episode:.1%} less: the camera still draws "
+              f"{depth.off_power_w:g} W in standby (against {depth.power_w:g} W on) and the computer idles at "
+              f"{profile.compute.idle_power_w:g} W per second of the episode (`{profile.name}` profile, "
+              "docs/energy.md). A policy saves more than that only with shorter episodes; per step, the column above "
+              "compares step for step."]
+    return lines
 
 
 def plot_curves(results_dir: Path, agents: tuple[str, ...]) -> bool:
