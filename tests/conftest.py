@@ -60,3 +60,14 @@ def open_room() -> Scene:
 def two_rooms() -> Scene:
     """6 m x 4 m split by a wall at x = 3 (0.1 m thick) with a 1 m opening at y in [3, 4]."""
     return boxes_scene(room_boxes(6.0, 4.0) + [([2.95, 0, 0], [3.05, 3.0, 2.5])], name="two_rooms")
+
+
+def assert_rows_fit_their_headers(readme: str) -> None:
+    """Every row of every table has as many cells as its header (else the paper's columns shift)."""
+    for table in readme.split("\n\n"):
+        rows = [line for line in table.splitlines() if line.startswith("|")]
+        if not rows:
+            continue
+        width = rows[0].count("|")
+        for row in rows[1:]:
+            assert row.count("|") == width, f"{row!r} has {row.count('|') - 1} cells, its header {width - 1}"

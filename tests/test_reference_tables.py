@@ -1,0 +1,94 @@
+"""The reference campaign's written results: the tables' code, and the shipped README files agree with the
+shipped reports and curves (a result committed without its text moved fails here)."""
+import json
+
+from conftest import assert_rows_fit_their_headers
+
+
+def test_the_shipped_tables_have_a_cell_per_column():
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference" / "README.md"
+    assert_rows_fit_their_headers(readme.read_text())
+
+
+def test_the_shipped_results_readme_is_what_the_tables_give():
+    """docs/results/reference/README.md is regenerated from the shipped reports: a change to the tables'
+    code (or a report) without regenerating it fails here."""
+    from pathlib import Path
+
+    from train.campaign import ORDER
+    from train.reference_tables import reference_readme
+
+    results = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
+    assert (results / "README.md").read_text() == reference_readme(results, ORDER, draw=False), (
+        "docs/results/reference/README.md is stale: regenerate it with reference_readme (docs/campaign.md)")
+
+
+def test_the_readme_status_quotes_each_shipped_curves_newest_point():
+    """README's "Where it stands" names every agent with a shipped curve and its newest val point, as the
+    curve has it (success to 2 places, SPL to 3), and every shipped test evaluation's success, SPL and
+    ends; a committed result without the README moved fails, and so does a stale test figure anywhere."""
+    import re
+    from pathlib import Path
+
+    from train.curves import read_curve
+
+    root = Path(__file__).resolve().parent.parent
+    readme = root.joinpath("README.md").read_text()
+    status = readme[readme.index("Where it stands"):]
+    status = status[:status.index("\n#")]  # its paragraphs, up to the next heading
+    curves = sorted((root / "docs" / "results" / "reference").glob("*/curve.csv"))
+    for path in curves:
+        agent, rows = path.parent.name, read_curve(path)
+        if not rows:
+            continue
+        newest = max(rows, key=lambda r: int(r["frames"]))
+        frames = int(newest["frames"])
+        want = (f"val success {float(newest['success']):.2f}, SPL {float(newest['spl']):.3f} at "
+                f"{frames:,} frames")
+        found = re.search(rf"`{agent}`.*?(val\s+success\s+[\d.]+,\s+SPL\s+[\d.]+\s+at\s+[\d,]+\s+frames)", status, re.S)
+        assert found is not None, f"README.md 'Where it stands' does not quote {agent}'s curve: add '{want}'"
+        quoted = " ".join(found.group(1).split())
+        assert quoted == want, f"README.md 'Where it stands' quotes {quoted!r} for {agent}; {path} says '{want}'"
+    # and every shipped test evaluation: its success and SPL, and how its episodes ended (scripts/stop_distances.py)
+    from conftest import load_script
+
+    stops = load_script("stop_distances")
+    shipped: set[str] = set()
+    for path in sorted((root / "docs" / "results" / "reference").glob("*/eval_test.json")):
+        agent, report = path.parent.name, json.loads(path.read_text())
+        m, ended = report["mean"], stops.summary(report, 0.2, 500)
+        want = (f"test success {m['success']:.3f}, SPL {m['spl']:.3f} at {report['frames']:,} frames",
+                f"{ended['near_miss']} of the {ended['episodes']:,} episodes stop 0.2-0.3 m",
+                f"{ended['farther']} farther, {ended['out_of_steps']} run out of steps")
+        flat = " ".join(status[status.index(f"`{agent}`"):].split())
+        for phrase in want:
+            assert phrase in flat, f"README.md 'Where it stands' does not quote {agent}'s {path}: add '{phrase}'"
+        shipped.add(want[0])
+    # and no other test figure anywhere in the README (the headline quotes them too)
+    for phrase in re.findall(r"test success [\d.]+, SPL [\d.]+ at [\d,]+ frames", " ".join(readme.split())):
+        assert phrase in shipped, f"README.md quotes '{phrase}', which no shipped eval_test.json gives ({sorted(shipped)})"
+
+
+def test_the_goal_section_prices_depth_never_on_and_compares_per_step(tmp_path):
+    """Against the goal: each scheduling agent's SPL gap and sensing + compute saving per episode and per
+    step, and the floor depth never on leaves on the always-on agent's episodes (camera at standby)."""
+    from mjav.energy import EnergyProfile
+    from train.reference_tables import reference_readme
+
+    depth = EnergyProfile.default().sensors["depth"]
+    on = [{"spl": 0.5, "success": 1.0, "num_steps": 10, "energy_sensing": 12.0, "energy_compute": 30.0,
+           "energy_depth": 10.0, "energy_joules": 100.0, "energy_motion": 58.0}] * 2
+    scheduled = [{**on[0], "spl": 0.46, "num_steps": 5, "energy_sensing": 3.0, "energy_compute": 15.0,
+                  "energy_depth": 1.0, "depth_request_rate": 0.2, "depth_requests": 1}] * 2
+    for agent, eps in (("audiopointgoal", on), ("scheduled", scheduled)):
+        (tmp_path / agent).mkdir()
+        (tmp_path / agent / "eval_test.json").write_text(json.dumps(
+            {"frames": 64, "episodes": eps, "mean": {k: v for k, v in eps[0].items() if isinstance(v, float)}}))
+    text = reference_readme(tmp_path, ("audiopointgoal", "scheduled"))
+    assert_rows_fit_their_headers(text)
+    # 18 J against 42 J per episode (57.1% less); 3.6 J against 4.2 J per step (14.3% less); 0.2 requests per step
+    assert "| AudioPointGoal-Sparse, learned | -0.040 | 0.200 (0.200) | 18.0 (57.1%) | 3.600 (14.3%) |" in text
+    floor = 42.0 - 10.0 * (1 - depth.off_power_w / depth.power_w)
+    assert f"depth never on would leave {floor:.1f} J, {1 - floor / 42.0:.1%} less" in text
