@@ -92,3 +92,18 @@ def test_the_goal_section_prices_depth_never_on_and_compares_per_step(tmp_path):
     assert "| AudioPointGoal-Sparse, learned | -0.040 | 0.200 (0.200) | 18.0 (57.1%) | 3.600 (14.3%) |" in text
     floor = 42.0 - 10.0 * (1 - depth.off_power_w / depth.power_w)
     assert f"depth never on would leave {floor:.1f} J, {1 - floor / 42.0:.1%} less" in text
+
+
+def test_the_readme_headline_lists_every_shipped_agent_as_evaluated():
+    """The headline table of README.md has one row per shipped test evaluation, with its success and SPL."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    readme = root.joinpath("README.md").read_text()
+    block = readme[readme.index("**Held-out results so far**"):]
+    rows = [line for line in block[:block.index("\n\n", block.index("| agent |"))].splitlines()
+            if line.startswith("|") and not line.startswith(("| agent", "|---"))]
+    quoted = sorted((row.split(" | ")[1], row.split(" | ")[2]) for row in rows)
+    shipped = sorted((f"{r['mean']['success']:.3f}", f"{r['mean']['spl']:.3f}") for r in
+                     (json.loads(p.read_text()) for p in (root / "docs/results/reference").glob("*/eval_test.json")))
+    assert quoted == shipped, f"README.md's headline quotes (success, SPL) {quoted}; the shipped evaluations give {shipped}"
