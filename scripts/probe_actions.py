@@ -22,7 +22,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
-from mjav.rl.checkpoints import EXPORTED_POLICY, checkpoint_files, newest_readable  # noqa: E402
+from mjav.rl.checkpoints import CheckpointError, checkpoint_files, latest_checkpoint, newest_readable  # noqa: E402
 from mjav.rl.config import load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
@@ -33,8 +33,11 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
     folder = run if run.is_dir() else run.parent
     cfg = load_config(folder / "config.yaml")
-    shipped = run / EXPORTED_POLICY
-    found, state, _ = newest_readable(shipped if run.is_dir() and not checkpoint_files(run) and shipped.is_file() else run)
+    try:  # a results folder (no model_<k>.pt): its shipped policy.pt, as mjav-eval reads it
+        source = run if not run.is_dir() or checkpoint_files(run) else latest_checkpoint(run)
+    except CheckpointError as exc:
+        raise SystemExit(f"probe_actions: {exc}") from None
+    found, state, _ = newest_readable(source)
     if state is None:
         raise SystemExit(f"probe_actions: no readable checkpoint in {run}")
     print(f"checkpoint {found}")

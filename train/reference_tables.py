@@ -13,10 +13,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from mjav.energy import DEFAULT_PROFILE, EnergyProfile
 from mjav.results import bootstrap_interval, pooled_rates
+from mjav.rl.config import load_config
 from train.curves import read_curve
 
 #: the reference paper's Tables 1 and 2: agent -> (task label, sensors, success, SPL, turn-on rate)
@@ -115,7 +115,7 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = Tr
         r = read_report(results_dir / "baselines" / f"{name}.json")
         if r is not None:
             lines.append(f"| {r['agent']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {_mean(r, 'energy_joules')} |")
-    if plot_curves(results_dir, agents) if draw else any(read_curve(results_dir / a / "curve.csv") for a in agents):
+    if plot_curves(results_dir, agents) if draw else bool(_curves(results_dir, agents)):
         lines += ["", "## SPL on val episodes against frames", "", "![SPL against frames](spl_vs_frames.png)"]
     return "\n".join(lines) + "\n"
 
@@ -139,11 +139,10 @@ def depth_off_floor(report: dict, profile: EnergyProfile) -> float:
 
 
 def _profile_of(results_dir: Path, agent: str) -> EnergyProfile:
-    """The energy profile ``agent``'s shipped config evaluated with (the default when it names none)."""
-    try:
-        kwargs = (yaml.safe_load((results_dir / agent / "config.yaml").read_text()) or {})["env"]["task_kwargs"] or {}
-    except (OSError, KeyError, TypeError):
-        kwargs = {}
+    """The energy profile ``agent``'s shipped config evaluated with (the default when it names none or
+    the folder has no config); a config that does not load is a ConfigError, not a silent default."""
+    path = results_dir / agent / "config.yaml"
+    kwargs = (load_config(path)["env"]["task_kwargs"] or {}) if path.exists() else {}
     return EnergyProfile.load(kwargs.get("energy_profile") or DEFAULT_PROFILE)
 
 
@@ -180,10 +179,15 @@ def goal_section(done: dict[str, dict], results_dir: Path) -> list[str]:
     return lines
 
 
+def _curves(results_dir: Path, agents: tuple[str, ...]) -> dict[str, list[dict]]:
+    """agent -> its learning curve's rows, for the agents that have one."""
+    curves = {a: read_curve(Path(results_dir) / a / "curve.csv") for a in agents}
+    return {a: rows for a, rows in curves.items() if rows}
+
+
 def plot_curves(results_dir: Path, agents: tuple[str, ...]) -> bool:
     """Draw every agent's val SPL against frames into ``spl_vs_frames.png``; False if no curve exists."""
-    curves = {a: read_curve(results_dir / a / "curve.csv") for a in agents}
-    curves = {a: rows for a, rows in curves.items() if rows}
+    curves = _curves(results_dir, agents)
     if not curves:
         return False
     import matplotlib

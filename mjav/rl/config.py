@@ -255,7 +255,7 @@ def _validate_distribution(distribution_cfg: dict | None) -> None:
         return
     from rsl_rl.utils import resolve_class
 
-    dist_class, options = resolve_class(dict(distribution_cfg))
+    dist_class, options = resolve_class(distribution_cfg)  # a copy without class_name
     try:
         inspect.signature(dist_class).bind(2, **options)  # output_dim: known only once the envs run
     except TypeError as exc:
