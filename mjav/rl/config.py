@@ -239,7 +239,8 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
     _validate_device(cfg["device"])
     _validate_task_kwargs(cfg["env"])
     check_class_names(cfg, allow_any_class, ConfigError)
-    _validate_distribution(runner["actor"].get("distribution_cfg"))
+    if not allow_any_class:  # a trusted class is the user's code: not imported before the model builds it
+        _validate_distribution(runner["actor"].get("distribution_cfg"))
     constraint = cfg.get("constraint")
     if constraint is not None:
         if not (isinstance(constraint.get("budget_joules"), (int, float)) and constraint["budget_joules"] > 0):
@@ -250,7 +251,8 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
 
 def _validate_distribution(distribution_cfg: dict | None) -> None:
     """An option the action distribution does not take, as a ConfigError before any env worker starts
-    (the model builds the distribution only after the envs report their action count)."""
+    (the model builds the distribution only after the envs report their action count). Only for allow-listed
+    classes: resolving one outside mjav, train and rsl_rl would import (run) its module at load time."""
     if not distribution_cfg:
         return
     from rsl_rl.utils import resolve_class
