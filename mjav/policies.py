@@ -1,10 +1,11 @@
-"""Scripted policies for demos, videos and baselines: random, forward, a geodesic oracle, a depth scheduler.
+"""Scripted policies for demos, videos and baselines: random, forward, a geodesic oracle, a GPS-only walker and a
+depth scheduler.
 
 A policy has ``reset(env)`` (called after ``env.reset()``) and ``act(time_step, env) -> int``. The
-scripted ones read privileged state (the map, the goal, the robot's pose) from ``env.physics`` and
-``env.episode``: they are oracles and demos, not agents that perceive. Action numbers follow the
-suite: 0 stop, 1 forward, 2 left, 3 right; in the scheduled task ``a + 4`` also turns depth on for
-the next observation.
+oracle and the scheduler read privileged state (the map, the goal, the robot's pose) from ``env.physics`` and
+``env.episode``: they are oracles and demos, not agents that perceive; the GPS walker reads only its GPS
+observation. Action numbers follow the suite: 0 stop, 1 forward, 2 left, 3 right; in the scheduled task
+``a + 4`` also turns depth on for the next observation.
 
     policy = make_policy("greedy", seed=0)
 """
@@ -81,6 +82,46 @@ class ForwardPolicy:
         return FORWARD
 
 
+def landing_motion(here: np.ndarray, yaw: float, goal: np.ndarray, forward_step: float, turn: float,
+                   success_distance: float, is_navigable: Callable[[np.ndarray], np.ndarray] | None = None,
+                   cell: float = 0.1) -> int:
+    """Near the goal: the first motion of the shortest turn/forward/turn/forward plan that ends within the
+    success radius (``STOP`` when no plan gets closer).
+
+    Two forward steps of ``forward_step`` reach any point up to twice that away, so unlike one step they can
+    land on a goal that is closer than a step. ``is_navigable`` (points (..., 2) -> bools) rules out plans that
+    cross an obstacle, checked every ``cell / 2`` m; ``None`` is open floor (a policy without a map). Any
+    frame works: world coordinates, or the robot's own (``here`` at 0, ``yaw`` 0, ``goal`` the GPS reading).
+    """
+    half = int(np.ceil(np.pi / turn))
+    k = np.arange(-half, half + 1)
+    if is_navigable is None:
+        is_navigable = lambda points: np.ones(np.shape(points)[:-1], bool)  # noqa: E731
+    h1 = yaw + k * turn
+    p1 = here + forward_step * np.c_[np.cos(h1), np.sin(h1)]  # (K, 2)
+    h2 = h1[:, None] + (k * turn)[None, :]
+    p2 = p1[:, None, :] + forward_step * np.stack([np.cos(h2), np.sin(h2)], -1)  # (K, K, 2)
+    t = np.linspace(0.0, 1.0, int(np.ceil(forward_step / (0.5 * cell))) + 1)[:, None]
+    ok1 = np.array([is_navigable(here + t * (q - here)).all() for q in p1])
+    seg = p1[:, None, None, :] + t[None, None] * (p2 - p1[:, None, :])[:, :, None, :]
+    ok2 = ok1[:, None] & is_navigable(seg).all(axis=2)
+    d1 = np.where(ok1, np.linalg.norm(p1 - goal, axis=1), np.inf)
+    d2 = np.where(ok2, np.linalg.norm(p2 - goal, axis=2), np.inf)
+    # actions of each plan: |k1| turns + forward (+ |k2| turns + forward)
+    n1 = np.abs(k) + 1.0
+    n2 = n1[:, None] + np.abs(k)[None, :] + 1.0
+    target = 0.8 * success_distance  # a margin: the wheels do not turn or drive exactly as commanded
+    cost1 = np.where(d1 <= target, n1, 1e3 + d1)
+    cost2 = np.where(d2 <= target, n2, 1e3 + d2)
+    best1, best2 = np.argmin(cost1), np.unravel_index(np.argmin(cost2), cost2.shape)
+    i = best1 if cost1[best1] <= cost2[best2] else best2[0]
+    if min(cost1[best1], cost2[best2]) >= 1e3 + float(np.linalg.norm(here - goal)) - 1e-3:
+        return STOP  # no plan gets closer
+    if k[i] == 0:
+        return FORWARD
+    return TURN_LEFT if k[i] > 0 else TURN_RIGHT
+
+
 # 16-neighbourhood (the navigation graph's moves): the distance field always falls along one of them
 _DESCENT = np.array([(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1),
                      (1, 2), (2, 1), (2, -1), (1, -2), (-1, 2), (-2, 1), (-2, -1), (-1, -2)])
@@ -144,8 +185,8 @@ class GreedyGeodesic:
         if self.epsilon > 0 and self._rng.random() < self.epsilon:
             return self._remember(int(self._rng.integers(FORWARD, NUM_MOTIONS)), env)
         if current < 2 * self._fwd and grid.line_of_sight(here, self._goal):
-            half = int(np.ceil(np.pi / self._turn))
-            return self._remember(self._final_approach(grid, here, yaw, np.arange(-half, half + 1)), env)
+            return self._remember(landing_motion(here, yaw, self._goal, self._fwd, self._turn, self._success,
+                                                 grid.is_navigable, grid.cell), env)
         target = self.waypoint(grid, here)
         error = float(np.angle(np.exp(1j * (np.arctan2(*(target - here)[::-1]) - yaw))))
         blocked = self._last is not None and self._last[0] == FORWARD and \
@@ -158,38 +199,58 @@ class GreedyGeodesic:
         self._last = (motion, env.physics.robot_position())
         return motion
 
-    def _final_approach(self, grid, here: np.ndarray, yaw: float, k: np.ndarray) -> int:
-        """Near the goal: the shortest turn/forward/turn/forward plan that ends within the success radius.
-
-        Two forward steps of 0.5 m reach any point up to 1 m away, so unlike one step they can land
-        on a goal that is closer than a step.
-        """
-        h1 = yaw + k * self._turn
-        p1 = here + self._fwd * np.c_[np.cos(h1), np.sin(h1)]  # (K, 2)
-        h2 = h1[:, None] + (k * self._turn)[None, :]
-        p2 = p1[:, None, :] + self._fwd * np.stack([np.cos(h2), np.sin(h2)], -1)  # (K, K, 2)
-        t = np.linspace(0.0, 1.0, int(np.ceil(self._fwd / (0.5 * grid.cell))) + 1)[:, None]
-        ok1 = np.array([grid.is_navigable(here + t * (q - here)).all() for q in p1])
-        seg = p1[:, None, None, :] + t[None, None] * (p2 - p1[:, None, :])[:, :, None, :]
-        ok2 = ok1[:, None] & grid.is_navigable(seg).all(axis=2)
-        d1 = np.where(ok1, np.linalg.norm(p1 - self._goal, axis=1), np.inf)
-        d2 = np.where(ok2, np.linalg.norm(p2 - self._goal, axis=2), np.inf)
-        # actions of each plan: |k1| turns + forward (+ |k2| turns + forward)
-        n1 = np.abs(k) + 1.0
-        n2 = n1[:, None] + np.abs(k)[None, :] + 1.0
-        target = 0.8 * self._success  # a margin: the wheels do not turn or drive exactly as commanded
-        cost1 = np.where(d1 <= target, n1, 1e3 + d1)
-        cost2 = np.where(d2 <= target, n2, 1e3 + d2)
-        best1, best2 = np.argmin(cost1), np.unravel_index(np.argmin(cost2), cost2.shape)
-        i = best1 if cost1[best1] <= cost2[best2] else best2[0]
-        if min(cost1[best1], cost2[best2]) >= 1e3 + float(np.linalg.norm(here - self._goal)) - 1e-3:
-            return STOP  # no plan gets closer
-        if k[i] == 0:
-            return FORWARD
-        return TURN_LEFT if k[i] > 0 else TURN_RIGHT
-
     def act(self, time_step: dm_env.TimeStep, env) -> int:
         return self.motion(env)
+
+
+class GpsWalker:
+    """GPS + compass only: turn to the goal's bearing and walk; when a forward step is blocked, turn a random
+    30-90 degrees (either way, seeded) and take two steps; within two steps of the goal, the oracle's landing
+    plan over open floor (``landing_motion`` without a map); stop within the success distance.
+
+    It reads the ``pointgoal`` observation alone (the goal in the robot's frame) and the robot's step sizes:
+    no map, no pose, no audio, no depth. A forward step is blocked when the goal reading moved by less than a
+    quarter step. It is the scripted counterpart of the blind agent: what GPS alone achieves without learning.
+    """
+
+    name = "gps_walker"
+
+    def __init__(self, seed: int = 0, escape_degrees: tuple[float, float] = (30.0, 90.0), escape_steps: int = 2) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.escape_degrees, self.escape_steps = (float(escape_degrees[0]), float(escape_degrees[1])), int(escape_steps)
+
+    def reset(self, env) -> None:
+        if "pointgoal" not in env.observation_spec():
+            raise PolicyError(f"{self.name} reads the 'pointgoal' observation (GPS + compass); this task observes "
+                              f"{', '.join(env.observation_spec())}: use a task with GPS")
+        cfg = env.physics.controller.cfg
+        self._fwd, self._turn = float(cfg.forward_step), np.deg2rad(cfg.turn_angle)
+        self._success = float(env.task.reward_config.success_distance)
+        self._queue: list[int] = []
+        self._last: tuple[int, np.ndarray] | None = None  # (motion, goal reading before it)
+
+    def _escape(self) -> list[int]:
+        low, high = (int(np.ceil(np.deg2rad(a) / self._turn - 1e-9)) for a in self.escape_degrees)
+        turn = TURN_LEFT if self._rng.random() < 0.5 else TURN_RIGHT
+        return [turn] * int(self._rng.integers(low, max(low, high) + 1)) + [FORWARD] * self.escape_steps
+
+    def act(self, time_step: dm_env.TimeStep, env) -> int:
+        goal = np.asarray(time_step.observation["pointgoal"], np.float64)
+        if np.linalg.norm(goal) <= self._success:
+            return STOP
+        last, self._last = self._last, None
+        blocked = last is not None and last[0] == FORWARD and np.linalg.norm(goal - last[1]) < 0.25 * self._fwd
+        if blocked and not self._queue:
+            self._queue = self._escape()
+        if self._queue:
+            motion = self._queue.pop(0)
+        elif np.linalg.norm(goal) < 2 * self._fwd:
+            motion = landing_motion(np.zeros(2), 0.0, goal, self._fwd, self._turn, self._success)
+        else:
+            bearing = float(np.arctan2(goal[1], goal[0]))  # (forward, left): left of the heading is positive
+            motion = FORWARD if abs(bearing) <= 0.5 * self._turn else (TURN_LEFT if bearing > 0 else TURN_RIGHT)
+        self._last = (motion, goal)
+        return motion
 
 
 class StallDepthScheduler:
@@ -302,6 +363,7 @@ SCRIPTED_POLICIES: dict[str, Callable[[int], Policy]] = {
     "random": RandomPolicy,
     "forward": lambda seed: ForwardPolicy(),
     "greedy": lambda seed: GreedyGeodesic(seed=seed),
+    "gps_walker": lambda seed: GpsWalker(seed=seed),
     "scheduler": lambda seed: StallDepthScheduler(seed=seed),
 }
 #: Names ``make_policy`` accepts besides a checkpoint path.

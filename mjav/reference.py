@@ -3,7 +3,7 @@ reference points, each labelled and grouped by the episodes they were measured o
 
 The reference campaign (``train/campaign.py``, ``docs/campaign.md``) writes ``<folder>/<agent>/eval_test.json``
 (an ``mjav-eval`` report plus ``frames``, ``agent`` and ``checkpoint``) beside the agent's ``policy.pt`` and
-``config.yaml``, and ``<folder>/baselines/{oracle,random}.json`` on the same test episodes. The folder is
+``config.yaml``, and ``<folder>/baselines/<policy>.json`` (the scripted policies) on the same test episodes. The folder is
 ``docs/results/reference`` of the repository, or the one in ``MJAV_REFERENCE``. The scripted results
 (``notebooks/results/*.json``, ``scripts/make_notebook_results.py``) are another episode set.
 
@@ -32,8 +32,6 @@ PAPER_ORDER = ("pointgoal", "audiopointgoal_blind", "audiopointgoal", "sparse_t2
                "constrained")
 #: the agents of the reference paper's Table 1 (one per sensor modality)
 TABLE1_AGENTS = ("pointgoal", "audiopointgoal_blind", "audiopointgoal")
-#: the campaign's baselines, in table order
-BASELINES = ("oracle", "random")
 
 
 @dataclass(frozen=True)
@@ -124,12 +122,10 @@ def load_reference(folder: str | Path | None = None) -> list[Report]:
         if not isinstance(frames, int) or isinstance(frames, bool):
             raise ResultsFormatError(f"{path}: a reference report needs an integer 'frames' (the campaign writes it)")
         reports.append(_relabel(r, agent_label(path.parent.name, frames)))
-    if reports:
-        for name in BASELINES:
-            path = folder / "baselines" / f"{name}.json"
-            if path.exists():
-                r = load_report(path)
-                reports.append(_relabel(r, f"baseline: {r.agent}"))
+    if reports:  # the scripted policies of the folder, the most successful first (the oracle, ..., random)
+        baselines = [load_report(path) for path in sorted(folder.glob("baselines/*.json"))]
+        for r in sorted(baselines, key=lambda r: -float(r.mean.get("success", 0.0))):
+            reports.append(_relabel(r, f"baseline: {r.agent}"))
     return reports
 
 

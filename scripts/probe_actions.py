@@ -23,7 +23,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
 from mjav.rl.checkpoints import CheckpointError, checkpoint_files, latest_checkpoint, newest_readable  # noqa: E402
-from mjav.rl.config import load_config  # noqa: E402
+from mjav.rl.config import ConfigError, load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
 from mjav.suite.navigation import stop_actions  # noqa: E402
@@ -32,10 +32,10 @@ from mjav.suite.navigation import stop_actions  # noqa: E402
 def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
     folder = run if run.is_dir() else run.parent
-    cfg = load_config(folder / "config.yaml")
     try:  # a results folder (no model_<k>.pt): its shipped policy.pt, as mjav-eval reads it
+        cfg = load_config(folder / "config.yaml")
         source = run if not run.is_dir() or checkpoint_files(run) else latest_checkpoint(run)
-    except CheckpointError as exc:
+    except (CheckpointError, ConfigError) as exc:
         raise SystemExit(f"probe_actions: {exc}") from None
     found, state, _ = newest_readable(source)
     if state is None:

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 campaign_mod = pytest.importorskip("train.campaign")
+from train.baselines import BASELINES  # noqa: E402
 from train.shipped_weights import export_weights, milestone_weights  # noqa: E402
 from conftest import assert_rows_fit_their_headers  # noqa: E402
 
@@ -83,6 +84,22 @@ def test_constrained_needs_the_scheduled_agents_energy(tmp_path):
     out.mkdir(parents=True)
     (out / "eval_test.json").write_text(json.dumps({"mean": {"energy_depth": 12.3456}}))
     assert c.config("constrained")["constraint"]["budget_joules"] == pytest.approx(12.346)
+
+
+def test_a_task_option_reaches_the_agents_whose_task_takes_it(tmp_path):
+    # depth_size for every agent: the blind agent has no depth, its config goes without it (it used to refuse)
+    c = campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("audiopointgoal_blind", "pointgoal"),
+                              overrides=["env.task_kwargs.depth_size=40", "env.num_envs=8"])
+    blind, pointgoal = c.config("audiopointgoal_blind"), c.config("pointgoal")
+    assert "depth_size" not in (blind["env"]["task_kwargs"] or {}) and blind["env"]["num_envs"] == 8
+    assert pointgoal["env"]["task_kwargs"]["depth_size"] == 40 and pointgoal["env"]["num_envs"] == 8
+    # an option no agent of the campaign takes is a typo or a wrong agent list: refused before anything runs
+    with pytest.raises(campaign_mod.ConfigError, match=r"--set env.task_kwargs.depth_size=40: no task of the agents "
+                                                       r"audiopointgoal_blind takes that option"):
+        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("audiopointgoal_blind",),
+                              overrides=["env.task_kwargs.depth_size=40"])
+    with pytest.raises(campaign_mod.ConfigError, match="depth_sise"):
+        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", overrides=["env.task_kwargs.depth_sise=40"])
 
 
 def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys):
@@ -291,7 +308,7 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
         ids = ids or [e["episode_id"] for e in r["episodes"]]
         m = r["mean"]
         assert m["energy_joules"] == pytest.approx(m["energy_sensing"] + m["energy_compute"] + m["energy_motion"])
-    for name in ("oracle", "random"):  # the bounds on the agents' own episodes (room_0 here), scenes named
+    for name in BASELINES:  # the scripted policies on the agents' own episodes (room_0 here), scenes named
         bound = json.loads((results / "baselines" / f"{name}.json").read_text())
         assert [e["episode_id"] for e in bound["episodes"]] == ids and bound["scenes"] == {"room_0": len(ids)}
     readme = (results / "README.md").read_text()
@@ -299,7 +316,7 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
     for label in ("AudioPointGoal-Sparse, learned", "AudioPointGoal-Sparse, energy-constrained (mjav)"):
         row = rows[label]
         assert row[1] == "64" and _cell_ok(row[2]) and _cell_ok(row[3]) and row[4] != "—", row  # request rate shown
-    assert _cell_ok(rows["geodesic oracle (privileged map)"][1]) and "not trained yet" in rows["PointGoal"][2]
+    assert rows["geodesic oracle (privileged map)"][1] == "audiopointgoal" and _cell_ok(rows["geodesic oracle (privileged map)"][2]) and "not trained yet" in rows["PointGoal"][2]
 
     # the bounds follow the episode count: another --test-episodes redoes them, the same one does not
     lines.clear()
@@ -308,7 +325,7 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
     assert not any("baseline" in line for line in lines), lines
     c.test_episodes = 2
     c.baselines()
-    assert sum("baseline" in line for line in lines) == 2, lines
+    assert sum("baseline" in line for line in lines) == len(BASELINES), lines
     assert json.loads((results / "baselines" / "oracle.json").read_text())["num_episodes"] == 2
 
     # mjav-eval reads the shipped folder (its policy.pt), and keeps the shipped report

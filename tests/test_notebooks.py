@@ -58,12 +58,15 @@ def reference(tmp_path_factory):
 
 def test_reference_results_are_labelled_and_kept_apart_from_the_scripted(reference, tmp_path):
     from mjav.reference import episode_set, result_sets, trained_checkpoint
+    from train.baselines import BASELINES
 
     sets = result_sets(reference=reference)
     assert [s.kind for s in sets] == ["reference", "scripted"]  # one set per episode set, the trained first
     main, scripted = sets
-    assert main.labels == ["pointgoal (trained, 16 frames)", "scheduled (trained, 16 frames)",
-                           "baseline: geodesic oracle (privileged map)", "baseline: random (uniform, all actions)"]
+    assert main.labels[:2] == ["pointgoal (trained, 16 frames)", "scheduled (trained, 16 frames)"]
+    assert sorted(main.labels[2:]) == sorted(f"baseline: {b.label}" for b in BASELINES.values())
+    successes = [r.mean["success"] for r in main.reports[2:]]
+    assert successes == sorted(successes, reverse=True)  # the scripted policies, the most successful first
     assert [r.agent for r in main.table1] == ["pointgoal (trained, 16 frames)"]
     assert main.title == "trained agents and baselines: 2 test episodes of room_0"
     # the baselines ran the agents' own episodes (the oracle used to ignore the config's scenes)

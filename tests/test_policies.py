@@ -1,12 +1,16 @@
-"""Scripted policies: the geodesic oracle reaches goals (through a doorway), the depth scheduler reacts to
-stalls and collisions, random policies are seeded, checkpoints load through train/."""
+"""Scripted policies: the geodesic oracle reaches goals (through a doorway), the GPS walker steers by its GPS
+reading alone and escapes walls, the depth scheduler reacts to stalls and collisions, random policies are
+seeded, checkpoints load through train/."""
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from mjav import suite
 from mjav.errors import MjavError
-from mjav.policies import (CheckpointPolicy, GreedyGeodesic, PolicyError, RandomPolicy, StallDepthScheduler,
+from mjav.policies import (CheckpointPolicy, GpsWalker, GreedyGeodesic, PolicyError, RandomPolicy, StallDepthScheduler,
                            make_policy)
+from mjav.suite.navigation import FORWARD, STOP, TURN_LEFT, TURN_RIGHT
 from mjav.scenes.episodes import Episode, save_episodes
 from mjav.video import record_episode
 
@@ -36,6 +40,45 @@ def test_oracle_success_on_a_catalog_scene():
     results = [record_episode(env, GreedyGeodesic(), keep_frames=False).metrics for _ in range(5)]
     assert all(r["success"] == 1.0 for r in results)
     assert np.mean([r["spl"] for r in results]) > 0.85
+
+
+def test_gps_walker_steers_by_its_gps_reading_alone(open_room, tmp_path):
+    # facing away from a goal 4 m off in an empty room: it turns round, walks and lands inside 0.2 m
+    episode = Episode("open", "open_room", (1.0, 2.0), np.pi, (5.0, 2.0), 0, 4.0, 4.0)
+    env = _env(open_room, tmp_path, episode, max_steps=60)
+    record = record_episode(env, GpsWalker(), keep_frames=False)
+    assert record.metrics["success"] == 1.0 and record.metrics["spl"] > 0.8
+    assert record.actions[-1] == STOP and record.metrics["collisions"] == 0
+    # the action follows the reading, whatever the robot's true pose: left, right, ahead, there
+    walker = GpsWalker()
+    walker.reset(env)
+    step = lambda goal: walker.act(SimpleNamespace(observation={"pointgoal": np.array(goal, np.float32)}), env)  # noqa: E731
+    assert [step(g) for g in ((0.0, 3.0), (0.0, -3.0), (3.0, 0.05), (0.1, 0.05))] == [TURN_LEFT, TURN_RIGHT, FORWARD, STOP]
+
+
+def test_gps_walker_escapes_a_wall_it_walks_into(two_rooms, tmp_path):
+    # the goal straight ahead behind the wall at x = 3: forward steps end on the wall, then a seeded escape
+    # (3 to 9 turns of 10 degrees one way, then two steps) before it heads for the bearing again
+    episode = Episode("wall", "two_rooms", (2.0, 1.0), 0.0, (5.0, 1.0), 0, 6.5, 3.0)
+    env = _env(two_rooms, tmp_path, episode, max_steps=60)
+    runs = {seed: record_episode(env, GpsWalker(seed=seed), keep_frames=False) for seed in (0, 0, 1)}
+    record = runs[0]
+    moved = np.linalg.norm(np.diff(record.poses[:, :2], axis=0), axis=1)
+    blocked = next(i for i, (a, m) in enumerate(zip(record.actions, moved)) if a == FORWARD and m < 0.125)
+    assert record.poses[: blocked + 2, 0].max() < 2.95 - 0.18 + 0.02  # it stopped at the wall, not through it
+    after = record.actions[blocked + 1:].tolist()
+    turns = next(i for i, a in enumerate(after) if a not in (TURN_LEFT, TURN_RIGHT))
+    assert 3 <= turns <= 9 and len(set(after[:turns])) == 1 and after[turns:turns + 2] == [FORWARD, FORWARD]
+    assert record.metrics["collisions"] >= 1
+    again = record_episode(env, GpsWalker(seed=0), keep_frames=False)
+    assert np.array_equal(again.actions, record.actions)  # seeded
+    assert not np.array_equal(runs[1].actions, record.actions)
+
+
+def test_gps_walker_needs_a_task_with_gps():
+    audiogoal = SimpleNamespace(observation_spec=lambda: {"depth": None, "spectrogram": None})  # its observations
+    with pytest.raises(PolicyError, match="'pointgoal' observation.*observes depth, spectrogram: use a task with GPS"):
+        GpsWalker().reset(audiogoal)
 
 
 def test_scheduler_asks_for_depth_after_a_collision_or_a_stall(open_room, tmp_path):

@@ -186,7 +186,7 @@ def test_reference_flops_come_from_the_registrations() -> None:
 def test_the_scripted_policy_table_is_the_make_policy_names() -> None:
     from mjav.policies import SCRIPTED, SCRIPTED_POLICIES, make_policy
 
-    assert SCRIPTED == tuple(SCRIPTED_POLICIES) == ("random", "forward", "greedy", "scheduler")
+    assert SCRIPTED == tuple(SCRIPTED_POLICIES) == ("random", "forward", "greedy", "gps_walker", "scheduler")
     assert all(type(make_policy(name)).__name__ for name in SCRIPTED)
 
 

@@ -52,6 +52,9 @@ def test_probe_actions_reads_a_shipped_results_folder(tiny_run, tmp_path):
     # the first observation is the same episode's; later ones may part where fp16 rounding flips a sample
     assert shipped.shape == run.shape == (2, 4) and shipped_dist[0] == run_dist[0]
     assert 0 < np.abs(shipped[0] - run[0]).max() < 0.01  # the fp16 actor, not the run's fp32 checkpoint
+    (tmp_path / "config.yaml").unlink()  # a folder without its config: one line naming the missing file
+    with pytest.raises(SystemExit, match=r"probe_actions: no training config at .*config\.yaml"):
+        probe(tmp_path, envs=1, steps=2)
 
 
 def test_probe_actions_counts_both_stops_of_a_depth_scheduling_agent():

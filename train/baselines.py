@@ -1,26 +1,52 @@
-"""The reference tables' bounds on the test episodes: the geodesic oracle (upper) and the random policy (floor).
+"""The reference tables' scripted policies on the test episodes: the geodesic oracle (an upper bound), the GPS
+walker (what GPS + compass achieve without learning) and the random policy (a floor).
 
-Both run the same fixed episodes as the trained agents (the split's shipped episode set), on the
-audio-visual task, and write a report in ``mjav-eval``'s schema.
+Each runs the same fixed episodes as the trained agents (the split's shipped episode set) on the campaign
+config of the agent it compares with, and writes a report in ``mjav-eval``'s schema.
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
-from mjav.rl.evaluation import evaluate, mean_metrics, scene_counts, sensor_modality
+
+@dataclass(frozen=True)
+class Baseline:
+    """One scripted policy of the tables."""
+
+    label: str          # the report's ``agent``
+    agent: str          # the campaign agent whose config (task, sensors, energy, episodes) it runs on
+    policy: str | None  # a ``mjav.policies.SCRIPTED_POLICIES`` name; None: ``mjav-eval``'s uniform random loop
+    deterministic: bool  # whether its actions follow from the observations alone (no seeded draws)
+
+
+#: The baselines by name (``baselines/<name>.json``), in table order: upper bound, GPS-only reference, floor.
+BASELINES: dict[str, Baseline] = {
+    "oracle": Baseline("geodesic oracle (privileged map)", "audiopointgoal", "greedy", True),
+    # on the blind agent's task (audio + GPS): the walker reads GPS only, the agent it shows up is the blind one
+    "gps_walker": Baseline("GPS walker (scripted: bearing, random escape)", "audiopointgoal_blind", "gps_walker",
+                           False),
+    "random": Baseline("random (uniform, all actions)", "audiopointgoal", None, False),
+}
 
 
 def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") -> dict[str, Any]:
-    """``oracle`` (``GreedyGeodesic``: reads the map, an upper bound) or ``random`` (uniform over all
-    actions, through ``mjav-eval``'s loop) on ``cfg``'s task, scenes and episodes, as an eval report."""
-    if name == "random":
+    """Baseline ``name`` (one of ``BASELINES``) on ``cfg``'s task, scenes and episodes, as an eval report.
+
+    A scripted policy is seeded per episode (``run_episodes``); ``random`` goes through ``mjav-eval``'s loop.
+    """
+    if name not in BASELINES:
+        raise ValueError(f"baseline {name!r}: use one of {', '.join(BASELINES)}")
+    from mjav.rl.evaluation import evaluate
+
+    baseline = BASELINES[name]
+    if baseline.policy is None:
         report = evaluate(cfg, None, episodes, split, num_envs=16, seed=0)
-        report["agent"] = "random (uniform, all actions)"
+        report["agent"] = baseline.label
         return report
-    if name != "oracle":
-        raise ValueError(f"baseline {name!r}: use 'oracle' or 'random'")
-    from mjav.policies import GreedyGeodesic, run_episodes
+    from mjav.policies import SCRIPTED_POLICIES, run_episodes
+    from mjav.rl.evaluation import mean_metrics, scene_counts, sensor_modality
     from mjav.rl.config import env_factory
     from mjav.rl.training import prepared_env_config
 
@@ -32,13 +58,13 @@ def evaluate_baseline(name: str, cfg: dict, episodes: int, split: str = "test") 
     e = cfg["env"]
     env = env_factory(cfg, split, episode_stride=1)(0, 0)
     try:
-        results = run_episodes(env, lambda s: GreedyGeodesic(seed=s), episodes)
+        results = run_episodes(env, SCRIPTED_POLICIES[baseline.policy], episodes)
         keys = list(env.observation_spec())
     finally:
         env.close()
     for r in results:  # as evaluate() names them: the scene is the episode id's first field
         r.setdefault("scene", str(r["episode_id"]).split(":")[0])
-    return {"task": e["task"], "agent": "geodesic oracle (privileged map)", "checkpoint": None, "split": split,
-            "num_episodes": len(results), "deterministic": True, "sensor_modality": sensor_modality(keys),
-            "seconds": round(time.perf_counter() - t0, 1), "scenes": scene_counts(results),
-            "mean": mean_metrics(results), "episodes": results}
+    return {"task": e["task"], "agent": baseline.label, "checkpoint": None, "split": split,
+            "num_episodes": len(results), "deterministic": baseline.deterministic,
+            "sensor_modality": sensor_modality(keys), "seconds": round(time.perf_counter() - t0, 1),
+            "scenes": scene_counts(results), "mean": mean_metrics(results), "episodes": results}

@@ -12,7 +12,7 @@ evaluates it on the test episodes, and writes the agent's results folder
 (``docs/results/reference/<agent>/``): ``eval_test.json`` (with ``frames``), ``config.yaml``,
 ``curve.csv`` and ``policy.pt`` (the actor, fp16) with ``critic.pt`` (fp16, for resuming). After each
 agent it writes ``README.md`` with both tables as far as they stand, and after the first one it
-evaluates the baselines (the geodesic oracle and the random policy) on the same test episodes, once.
+evaluates the scripted baselines (geodesic oracle, GPS walker, random policy) on the same test episodes, once.
 
 Every step reads its state from files, so the campaign is idempotent: killed at any moment and
 started again, it continues from the newest checkpoint that loads (a SIGTERM, Ctrl-C or a dead env
@@ -39,6 +39,7 @@ from mjav.paths import cache_dir
 from mjav.rl.budget import frames_per_iteration, parse_frames, resolve_budget
 from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
+from mjav.suite.navigation_tasks import option_names
 from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.curves import CURVE_FIELDS, read_curve, set_aside_points_beyond, write_curve
 from train.reference_tables import read_report
@@ -66,6 +67,12 @@ GO_ON = "nothing finished is lost (training saved its last finished iteration); 
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 
 
+def _task_option(override: str) -> str | None:
+    """The option name of an ``env.task_kwargs.<name>=...`` override, else None."""
+    key = override.partition("=")[0].strip()
+    return key.split(".")[2] if key.startswith("env.task_kwargs.") and key.count(".") >= 2 else None
+
+
 class Campaign:
     """The campaign's state on disk and the steps that advance it (see the module docstring)."""
 
@@ -79,6 +86,10 @@ class Campaign:
         self.curve_episodes, self.test_episodes = curve_episodes, test_episodes
         self.overrides = list(overrides or [])
         self.log = log or _log
+        unused = [o for o in self.overrides if _task_option(o) and not any(
+            _task_option(o) in option_names(self._task(a)) for a in agents)]
+        if unused:
+            raise ConfigError(f"--set {unused[0]}: no task of the agents {', '.join(agents)} takes that option")
 
     # ------------------------------------------------------------------ paths and state
     def run_dir(self, agent: str) -> Path:
@@ -92,8 +103,15 @@ class Campaign:
         extra = []
         if agent == "constrained":
             extra.append(f"constraint.budget_joules={self.constrained_budget()}")
-        cfg = build_config(agent, "full", PROTOCOL + extra + self.overrides)
-        return cfg
+        # a task option reaches the agents whose task takes it (depth_size: not the blind agent); __init__ checked
+        # that each reaches one
+        takes = option_names(self._task(agent))
+        overrides = [o for o in self.overrides if _task_option(o) in (None, *takes)]
+        return build_config(agent, "full", PROTOCOL + extra + overrides)
+
+    def _task(self, agent: str) -> str:
+        """The agent's suite task under the protocol and the overrides that are not task options."""
+        return build_config(agent, "full", PROTOCOL + [o for o in self.overrides if not _task_option(o)])["env"]["task"]
 
     def constrained_budget(self) -> float:
         """The scheduled agent's measured depth energy per test episode (joules), so the two compare."""
@@ -299,17 +317,17 @@ class Campaign:
                      f"weights that are gone (training starts at {frames:,}): moved to {aside}")
 
     def baselines(self) -> None:
-        """The geodesic oracle and the random policy on the test episodes (once per episode count)."""
-        from train.baselines import evaluate_baseline
+        """The scripted baselines (``train.baselines.BASELINES``) on the test episodes (once per episode count)."""
+        from train.baselines import BASELINES, evaluate_baseline
 
         out = self.results_dir / "baselines"
         out.mkdir(parents=True, exist_ok=True)
-        for name in ("oracle", "random"):
+        for name, baseline in BASELINES.items():
             path = out / f"{name}.json"
             done = read_report(path)
             if done is not None and done.get("num_episodes") == self.test_episodes:
                 continue  # another --test-episodes redoes them, so the bounds stand on the agents' episodes
-            report = evaluate_baseline(name, self.config("audiopointgoal"), self.test_episodes)
+            report = evaluate_baseline(name, self.config(baseline.agent), self.test_episodes)
             with atomic_file(path) as tmp:
                 Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
             self.log(f"campaign: baseline {name}: test success {report['mean']['success']:.3f}")

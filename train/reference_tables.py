@@ -17,6 +17,7 @@ import numpy as np
 from mjav.energy import DEFAULT_PROFILE, EnergyProfile
 from mjav.results import bootstrap_interval, pooled_rates
 from mjav.rl.config import load_config
+from train.baselines import BASELINES
 from train.curves import read_curve
 
 #: the reference paper's Tables 1 and 2: agent -> (task label, sensors, success, SPL, turn-on rate)
@@ -110,11 +111,13 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = Tr
             cells = f"{int(r.get('frames', 0)):,} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {request} | {on} | {energy}"
         lines.append(f"| {label} | {cells} | {_ref(s)} | {_ref(spl)} | {_ref(rate)} |")
     lines += goal_section(done, results_dir)
-    lines += ["", "## Bounds on the same test episodes", "", "| policy | Success | SPL | energy J |", "|---|---|---|---|"]
-    for name in ("oracle", "random"):
+    lines += ["", "## Scripted policies on the same test episodes", "",
+              "| policy | task | Success | SPL | energy J |", "|---|---|---|---|---|"]
+    for name in BASELINES:
         r = read_report(results_dir / "baselines" / f"{name}.json")
         if r is not None:
-            lines.append(f"| {r['agent']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | {_mean(r, 'energy_joules')} |")
+            lines.append(f"| {r['agent']} | {r['task']} | {_ci(r, 'success')} | {_ci(r, 'spl')} | "
+                         f"{_mean(r, 'energy_joules')} |")
     if plot_curves(results_dir, agents) if draw else bool(_curves(results_dir, agents)):
         lines += ["", "## SPL on val episodes against frames", "", "![SPL against frames](spl_vs_frames.png)"]
     return "\n".join(lines) + "\n"

@@ -155,12 +155,17 @@ def task_options(task_name: str, kw: dict | None) -> dict[str, Any]:
     return merged(task_groups(task_name, kw).values())
 
 
+def option_names(task_name: str) -> set[str]:
+    """The ``task_kwargs`` names ``task_name`` takes (its option groups' fields)."""
+    return {n for g in TASKS.groups(task_name).values() for n in type(g).names()}
+
+
 def foreign_options(task_name: str, kw: Mapping[str, Any] | None) -> tuple[dict[str, Any], list[str]]:
     """(``kw`` without them, the dropped names): the options of the previous layout's one shared table
     that ``task_name`` does not take. That table accepted them for every task and ignored them where
     they meant nothing (``depth_size`` of the blind task); a config written then is read without them."""
     kw = dict(kw or {})
-    takes = {n for g in TASKS.groups(task_name).values() for n in type(g).names()}
+    takes = option_names(task_name)
     dropped = sorted(k for k in kw if k not in takes and (k in COMMON_DEFAULTS or k in GATED_DEFAULTS))
     return {k: v for k, v in kw.items() if k not in dropped}, dropped
 
