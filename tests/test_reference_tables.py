@@ -1,6 +1,7 @@
 """The reference campaign's written results: the tables' code, and the shipped README files agree with the
 shipped reports and curves (a result committed without its text moved fails here)."""
 import json
+import re
 
 from conftest import assert_rows_fit_their_headers
 
@@ -29,7 +30,6 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     """README's "Where it stands" names every agent with a shipped curve and its newest val point, as the
     curve has it (success to 2 places, SPL to 3), and every shipped test evaluation's success, SPL and
     ends; a committed result without the README moved fails, and so does a stale test figure anywhere."""
-    import re
     from pathlib import Path
 
     from train.curves import read_curve
@@ -69,6 +69,19 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     # and no other test figure anywhere in the README (the headline quotes them too)
     for phrase in re.findall(r"test success [\d.]+, SPL [\d.]+ at [\d,]+ frames", " ".join(readme.split())):
         assert phrase in shipped, f"README.md quotes '{phrase}', which no shipped eval_test.json gives ({sorted(shipped)})"
+
+
+def test_the_readme_quotes_the_scripted_baselines_as_shipped():
+    """Every ``baselines/<name>.json`` figure README.md quotes is that file's success and SPL."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    text = " ".join(root.joinpath("README.md").read_text().split())
+    quotes = re.findall(r"`baselines/(\w+)\.json`: success ([\d.]+), SPL ([\d.]+)", text)
+    assert quotes, "README.md quotes no scripted baseline"
+    for name, success, spl in quotes:
+        mean = json.loads((root / "docs/results/reference/baselines" / f"{name}.json").read_text())["mean"]
+        assert (success, spl) == (f"{mean['success']:.3f}", f"{mean['spl']:.3f}"), f"README.md quotes {name}"
 
 
 def test_the_goal_section_prices_depth_never_on_and_compares_per_step(tmp_path):
