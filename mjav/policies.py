@@ -83,15 +83,16 @@ class ForwardPolicy:
 
 
 def landing_motion(here: np.ndarray, yaw: float, goal: np.ndarray, forward_step: float, turn: float,
-                   success_distance: float, is_navigable: Callable[[np.ndarray], np.ndarray] | None = None,
+                   success_distance: float, *, is_navigable: Callable[[np.ndarray], np.ndarray] | None = None,
                    cell: float = 0.1) -> int:
     """Near the goal: the first motion of the shortest turn/forward/turn/forward plan that ends within the
     success radius (``STOP`` when no plan gets closer).
 
     Two forward steps of ``forward_step`` reach any point up to twice that away, so unlike one step they can
     land on a goal that is closer than a step. ``is_navigable`` (points (..., 2) -> bools) rules out plans that
-    cross an obstacle, checked every ``cell / 2`` m; ``None`` is open floor (a policy without a map). Any
-    frame works: world coordinates, or the robot's own (``here`` at 0, ``yaw`` 0, ``goal`` the GPS reading).
+    cross an obstacle, checked every ``cell / 2`` m (``cell``: the map's); ``None`` is open floor (a policy
+    without a map). Any frame works: world coordinates, or the robot's own (``here`` at 0, ``yaw`` 0,
+    ``goal`` the GPS reading).
     """
     half = int(np.ceil(np.pi / turn))
     k = np.arange(-half, half + 1)
@@ -186,7 +187,7 @@ class GreedyGeodesic:
             return self._remember(int(self._rng.integers(FORWARD, NUM_MOTIONS)), env)
         if current < 2 * self._fwd and grid.line_of_sight(here, self._goal):
             return self._remember(landing_motion(here, yaw, self._goal, self._fwd, self._turn, self._success,
-                                                 grid.is_navigable, grid.cell), env)
+                                                 is_navigable=grid.is_navigable, cell=grid.cell), env)
         target = self.waypoint(grid, here)
         error = float(np.angle(np.exp(1j * (np.arctan2(*(target - here)[::-1]) - yaw))))
         blocked = self._last is not None and self._last[0] == FORWARD and \
@@ -206,7 +207,8 @@ class GreedyGeodesic:
 class GpsWalker:
     """GPS + compass only: turn to the goal's bearing and walk; when a forward step is blocked, turn a random
     30-90 degrees (either way, seeded) and take two steps; within two steps of the goal, the oracle's landing
-    plan over open floor (``landing_motion`` without a map); stop within the success distance.
+    plan over open floor (``landing_motion`` without a map); stop when the reading is within the success
+    distance (a straight line: where a wall is in between, the geodesic distance that judges success is not).
 
     It reads the ``pointgoal`` observation alone (the goal in the robot's frame) and the robot's step sizes:
     no map, no pose, no audio, no depth. A forward step is blocked when the goal reading moved by less than a
@@ -215,7 +217,8 @@ class GpsWalker:
 
     name = "gps_walker"
 
-    def __init__(self, seed: int = 0, escape_degrees: tuple[float, float] = (30.0, 90.0), escape_steps: int = 2) -> None:
+    def __init__(self, seed: int = 0, escape_degrees: tuple[float, float] = (30.0, 90.0),
+                 escape_steps: int = 2) -> None:
         self._rng = np.random.default_rng(seed)
         self.escape_degrees, self.escape_steps = (float(escape_degrees[0]), float(escape_degrees[1])), int(escape_steps)
 

@@ -3,7 +3,7 @@ reference points, each labelled and grouped by the episodes they were measured o
 
 The reference campaign (``train/campaign.py``, ``docs/campaign.md``) writes ``<folder>/<agent>/eval_test.json``
 (an ``mjav-eval`` report plus ``frames``, ``agent`` and ``checkpoint``) beside the agent's ``policy.pt`` and
-``config.yaml``, and ``<folder>/baselines/<policy>.json`` (the scripted policies) on the same test episodes. The folder is
+``config.yaml``, and ``<folder>/baselines/<baseline>.json`` (the scripted baselines) on the same test episodes. The folder is
 ``docs/results/reference`` of the repository, or the one in ``MJAV_REFERENCE``. The scripted results
 (``notebooks/results/*.json``, ``scripts/make_notebook_results.py``) are another episode set.
 

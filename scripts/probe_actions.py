@@ -32,8 +32,9 @@ from mjav.suite.navigation import stop_actions  # noqa: E402
 def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
     folder = run if run.is_dir() else run.parent
-    try:  # a results folder (no model_<k>.pt): its shipped policy.pt, as mjav-eval reads it
+    try:
         cfg = load_config(folder / "config.yaml")
+        # a results folder (no model_<k>.pt): its shipped policy.pt, as mjav-eval reads it
         source = run if not run.is_dir() or checkpoint_files(run) else latest_checkpoint(run)
     except (CheckpointError, ConfigError) as exc:
         raise SystemExit(f"probe_actions: {exc}") from None

@@ -24,7 +24,7 @@ def _campaign(tmp_path, frames, lines, runs="runs"):
 
 
 def test_campaign_trains_ships_and_resumes(tmp_path, monkeypatch):
-    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)  # scripted bounds: tested apart
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)  # scripted baselines: tested apart
     import mjav.rl.evaluation as evaluation
     evaluated, real_evaluate = [], evaluation.evaluate
     monkeypatch.setattr(evaluation, "evaluate", lambda cfg, ckpt, n, split, *a, **kw: evaluated.append((split, ckpt))
@@ -93,13 +93,16 @@ def test_a_task_option_reaches_the_agents_whose_task_takes_it(tmp_path):
     blind, pointgoal = c.config("audiopointgoal_blind"), c.config("pointgoal")
     assert "depth_size" not in (blind["env"]["task_kwargs"] or {}) and blind["env"]["num_envs"] == 8
     assert pointgoal["env"]["task_kwargs"]["depth_size"] == 40 and pointgoal["env"]["num_envs"] == 8
-    # an option no agent of the campaign takes is a typo or a wrong agent list: refused before anything runs
-    with pytest.raises(campaign_mod.ConfigError, match=r"--set env.task_kwargs.depth_size=40: no task of the agents "
-                                                       r"audiopointgoal_blind takes that option"):
-        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("audiopointgoal_blind",),
-                              overrides=["env.task_kwargs.depth_size=40"])
-    with pytest.raises(campaign_mod.ConfigError, match="depth_sise"):
-        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", overrides=["env.task_kwargs.depth_sise=40"])
+    # an audio option in a depth-only campaign is for the scripted baselines' audio tasks: taken
+    sound = campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("pointgoal",),
+                                  overrides=["env.task_kwargs.receiver_spacing=1.5"])
+    assert "receiver_spacing" not in (sound.config("pointgoal")["env"]["task_kwargs"] or {})
+    assert sound.config("audiopointgoal_blind")["env"]["task_kwargs"]["receiver_spacing"] == 1.5
+    # an option no task of the campaign takes is a typo: refused, every one named, before anything runs
+    with pytest.raises(campaign_mod.ConfigError, match=r"^--set env.task_kwargs.depth_sise=40, env.task_kwargs.fov=9"
+                                                       r"0: no task of the agents pointgoal, .* takes those options"):
+        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("pointgoal",),
+                              overrides=["env.task_kwargs.depth_sise=40", "env.task_kwargs.fov=90"])
 
 
 def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys):
@@ -274,7 +277,7 @@ def _cell_ok(cell: str) -> bool:
 
 def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
     """Two milestones of the scheduled and constrained agents, unpatched baselines and the README: the budget
-    follows scheduled's report, the bounds run the agents' episodes, mjav-eval reads the shipped folder
+    follows scheduled's report, the scripted baselines run the agents' episodes, mjav-eval reads the shipped folder
     without overwriting its report. (All seven agents take ~7 min on 2 loaded cores: too slow for here.)"""
     from mjav.rl.cli import eval_main
 
@@ -316,9 +319,10 @@ def test_the_milestone_path_constrained_baselines_and_readme(tmp_path):
     for label in ("AudioPointGoal-Sparse, learned", "AudioPointGoal-Sparse, energy-constrained (mjav)"):
         row = rows[label]
         assert row[1] == "64" and _cell_ok(row[2]) and _cell_ok(row[3]) and row[4] != "—", row  # request rate shown
-    assert rows["geodesic oracle (privileged map)"][1] == "audiopointgoal" and _cell_ok(rows["geodesic oracle (privileged map)"][2]) and "not trained yet" in rows["PointGoal"][2]
+    oracle = rows["geodesic oracle (privileged map)"]
+    assert oracle[1] == "audiopointgoal" and _cell_ok(oracle[2]) and "not trained yet" in rows["PointGoal"][2]
 
-    # the bounds follow the episode count: another --test-episodes redoes them, the same one does not
+    # the baselines follow the episode count: another --test-episodes redoes them, the same one does not
     lines.clear()
     c = campaign(64)
     c.baselines()
@@ -368,10 +372,10 @@ def test_a_dead_env_worker_stops_the_campaign_restartably(monkeypatch, tmp_path,
     assert len(err) == 1 and "exit code -9" in err[0] and "continue with the same command" in err[0], err
 
 
-def test_the_tables_and_bounds_follow_each_agent_as_it_lands(tmp_path, monkeypatch):
-    """The results README names each agent as soon as it is evaluated, and the bounds run once, after the
+def test_the_tables_and_baselines_follow_each_agent_as_it_lands(tmp_path, monkeypatch):
+    """The results README names each agent as soon as it is evaluated, and the baselines run once, after the
     first: a milestone of seven agents takes days."""
-    seen, bounds = [], []
+    seen, baselines = [], []
     episodes = [{"success": 1.0, "spl": 0.5}, {"success": 0.0, "spl": 0.0}]
 
     def fake_advance(self, agent, target):
@@ -382,9 +386,9 @@ def test_the_tables_and_bounds_follow_each_agent_as_it_lands(tmp_path, monkeypat
                                                                          "episodes": episodes}))
 
     monkeypatch.setattr(campaign_mod.Campaign, "advance", fake_advance)
-    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: bounds.append(len(seen)))
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: baselines.append(len(seen)))
     campaign_mod.Campaign(64, tmp_path / "runs", tmp_path / "results", agents=("pointgoal", "audiopointgoal_blind"),
                           milestones=(64,)).run()
     assert seen[0][1] == "" and "| PointGoal | Depth | 64 | 0.500 [" in seen[1][1], "README written after pointgoal"
     assert "AudioPointGoal-Blind | Audio | 64 | 0.500 [" in (tmp_path / "results" / "README.md").read_text()
-    assert bounds[0] == 1, "the bounds right after the first agent, before the second starts"
+    assert baselines[0] == 1, "the baselines right after the first agent, before the second starts"

@@ -52,7 +52,7 @@ def reference(tmp_path_factory):
         c = campaign.Campaign(16, tmp / "runs", tmp / "reference", agents=(agent,), milestones=(16,), curve_every=16,
                               curve_episodes=1, test_episodes=2, overrides=TOY + extra, log=lambda line: None)
         c.advance(agent, 16)
-    c.baselines()  # on the audiopointgoal task, as the campaign does (its toy config: room_0)
+    c.baselines()  # each on its agent's task, as the campaign does (its toy config: room_0)
     return tmp / "reference"
 
 

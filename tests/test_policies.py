@@ -49,11 +49,12 @@ def test_gps_walker_steers_by_its_gps_reading_alone(open_room, tmp_path):
     record = record_episode(env, GpsWalker(), keep_frames=False)
     assert record.metrics["success"] == 1.0 and record.metrics["spl"] > 0.8
     assert record.actions[-1] == STOP and record.metrics["collisions"] == 0
-    # the action follows the reading, whatever the robot's true pose: left, right, ahead, there
+    # the action follows the reading alone (act gets no env: no pose, no map): left, right, ahead, there
     walker = GpsWalker()
     walker.reset(env)
-    step = lambda goal: walker.act(SimpleNamespace(observation={"pointgoal": np.array(goal, np.float32)}), env)  # noqa: E731
-    assert [step(g) for g in ((0.0, 3.0), (0.0, -3.0), (3.0, 0.05), (0.1, 0.05))] == [TURN_LEFT, TURN_RIGHT, FORWARD, STOP]
+    readings = ((0.0, 3.0), (0.0, -3.0), (3.0, 0.05), (0.1, 0.05))
+    actions = [walker.act(SimpleNamespace(observation={"pointgoal": np.array(g, np.float32)}), None) for g in readings]
+    assert actions == [TURN_LEFT, TURN_RIGHT, FORWARD, STOP]
 
 
 def test_gps_walker_escapes_a_wall_it_walks_into(two_rooms, tmp_path):
@@ -61,18 +62,19 @@ def test_gps_walker_escapes_a_wall_it_walks_into(two_rooms, tmp_path):
     # (3 to 9 turns of 10 degrees one way, then two steps) before it heads for the bearing again
     episode = Episode("wall", "two_rooms", (2.0, 1.0), 0.0, (5.0, 1.0), 0, 6.5, 3.0)
     env = _env(two_rooms, tmp_path, episode, max_steps=60)
-    runs = {seed: record_episode(env, GpsWalker(seed=seed), keep_frames=False) for seed in (0, 0, 1)}
-    record = runs[0]
-    moved = np.linalg.norm(np.diff(record.poses[:, :2], axis=0), axis=1)
-    blocked = next(i for i, (a, m) in enumerate(zip(record.actions, moved)) if a == FORWARD and m < 0.125)
-    assert record.poses[: blocked + 2, 0].max() < 2.95 - 0.18 + 0.02  # it stopped at the wall, not through it
-    after = record.actions[blocked + 1:].tolist()
-    turns = next(i for i, a in enumerate(after) if a not in (TURN_LEFT, TURN_RIGHT))
-    assert 3 <= turns <= 9 and len(set(after[:turns])) == 1 and after[turns:turns + 2] == [FORWARD, FORWARD]
-    assert record.metrics["collisions"] >= 1
+    turn_deg = env.physics.controller.cfg.turn_angle
+    records = [record_episode(env, GpsWalker(seed=seed), keep_frames=False) for seed in range(4)]
+    for record in records:
+        moved = np.linalg.norm(np.diff(record.poses[:, :2], axis=0), axis=1)
+        blocked = next(i for i, (a, m) in enumerate(zip(record.actions, moved)) if a == FORWARD and m < 0.125)
+        assert record.poses[: blocked + 2, 0].max() < 2.95 - 0.18 + 0.02  # it stopped at the wall, not through it
+        after = record.actions[blocked + 1:].tolist()
+        turns = next(i for i, a in enumerate(after) if a not in (TURN_LEFT, TURN_RIGHT))
+        assert 30 <= turns * turn_deg <= 90 and len(set(after[:turns])) == 1, after
+        assert after[turns:turns + 2] == [FORWARD, FORWARD] and record.metrics["collisions"] >= 1
     again = record_episode(env, GpsWalker(seed=0), keep_frames=False)
-    assert np.array_equal(again.actions, record.actions)  # seeded
-    assert not np.array_equal(runs[1].actions, record.actions)
+    assert np.array_equal(again.actions, records[0].actions)  # seeded
+    assert len({tuple(r.actions) for r in records}) > 1  # and the seed draws the escapes
 
 
 def test_gps_walker_needs_a_task_with_gps():

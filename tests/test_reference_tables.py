@@ -71,17 +71,30 @@ def test_the_readme_status_quotes_each_shipped_curves_newest_point():
         assert phrase in shipped, f"README.md quotes '{phrase}', which no shipped eval_test.json gives ({sorted(shipped)})"
 
 
-def test_the_readme_quotes_the_scripted_baselines_as_shipped():
-    """Every ``baselines/<name>.json`` figure README.md quotes is that file's success and SPL."""
+def test_the_docs_quote_the_scripted_baselines_as_shipped():
+    """Every ``baselines/<name>.json`` figure README.md and docs/campaign.md quote is that file's success and
+    SPL (with its intervals where quoted), and its count of episodes out of steps where the next sentence
+    gives one."""
     from pathlib import Path
 
+    from conftest import load_script
+    from train.reference_tables import _ci
+
+    stops = load_script("stop_distances")
     root = Path(__file__).resolve().parent.parent
-    text = " ".join(root.joinpath("README.md").read_text().split())
-    quotes = re.findall(r"`baselines/(\w+)\.json`: success ([\d.]+), SPL ([\d.]+)", text)
-    assert quotes, "README.md quotes no scripted baseline"
-    for name, success, spl in quotes:
-        mean = json.loads((root / "docs/results/reference/baselines" / f"{name}.json").read_text())["mean"]
-        assert (success, spl) == (f"{mean['success']:.3f}", f"{mean['spl']:.3f}"), f"README.md quotes {name}"
+    for doc in ("README.md", "docs/campaign.md"):
+        text = " ".join(root.joinpath(doc).read_text().split())
+        quotes = re.findall(r"`baselines/(\w+)\.json`: success ([\d.]+(?: \[[\d., ]+\])?), SPL ([\d.]+(?: \["
+                            r"[\d., ]+\])?)([^.]*\.[^.]*)", text)
+        assert quotes, f"{doc} quotes no scripted baseline"
+        for name, success, spl, after in quotes:
+            report = json.loads((root / "docs/results/reference/baselines" / f"{name}.json").read_text())
+            shipped = [_ci(report, k) if "[" in quoted else f"{report['mean'][k]:.3f}"
+                       for k, quoted in (("success", success), ("spl", spl))]
+            assert [success, spl] == shipped, f"{doc} quotes {name} as {success}, {spl}; the file gives {shipped}"
+            out = re.search(r"out of steps in (\d+)", after)
+            if out:
+                assert int(out[1]) == stops.summary(report, 0.2, 500)["out_of_steps"], f"{doc}: {name} out of steps"
 
 
 def test_the_goal_section_prices_depth_never_on_and_compares_per_step(tmp_path):

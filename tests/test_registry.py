@@ -187,7 +187,7 @@ def test_the_scripted_policy_table_is_the_make_policy_names() -> None:
     from mjav.policies import SCRIPTED, SCRIPTED_POLICIES, make_policy
 
     assert SCRIPTED == tuple(SCRIPTED_POLICIES) == ("random", "forward", "greedy", "gps_walker", "scheduler")
-    assert all(type(make_policy(name)).__name__ for name in SCRIPTED)
+    assert [make_policy(name).name for name in SCRIPTED] == list(SCRIPTED)  # each factory builds its own policy
 
 
 def test_the_trainers_pre_bake_runs_the_tasks_sensors_prepare_hooks(two_rooms, monkeypatch) -> None:

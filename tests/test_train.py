@@ -122,8 +122,9 @@ def test_a_bad_action_distribution_option_is_one_line_naming_the_key(tmp_path: P
                                              r"\(mjav.rl.distributions:CategoricalDistribution\): .*" + message):
             train_main([*tiny, "--set", f"runner.actor.distribution_cfg.{option}", "--run-name", option[:4]])
     assert not (tmp_path / "pointgoal" / "temp").exists()
-    with pytest.raises(ConfigError, match=r"^runner.actor.distribution_cfg .*unexpected keyword argument 'temperature'"):
-        build_config("pointgoal", "test", ["runner.actor.distribution_cfg.temperature=2"])
+    for trusted in (False, True):  # --trust-config lifts the allow-list, not the check of mjav's own class
+        with pytest.raises(ConfigError, match=r"^runner.actor.distribution_cfg .*unexpected keyword argument 'temp"):
+            build_config("pointgoal", "test", ["runner.actor.distribution_cfg.temperature=2"], allow_any_class=trusted)
 
 
 def test_bad_checkpoint_is_a_clear_error(run: Path, tmp_path: Path) -> None:

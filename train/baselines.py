@@ -16,12 +16,12 @@ class Baseline:
     """One scripted policy of the tables."""
 
     label: str          # the report's ``agent``
-    agent: str          # the campaign agent whose config (task, sensors, energy, episodes) it runs on
+    runs_on: str        # the campaign agent whose config (task, sensors, energy, episodes) it runs on
     policy: str | None  # a ``mjav.policies.SCRIPTED_POLICIES`` name; None: ``mjav-eval``'s uniform random loop
-    deterministic: bool  # whether its actions follow from the observations alone (no seeded draws)
+    deterministic: bool  # the report's ``deterministic``: no seeded random draws (random: evaluate() says)
 
 
-#: The baselines by name (``baselines/<name>.json``), in table order: upper bound, GPS-only reference, floor.
+#: The baselines by name (``baselines/<name>.json``): an upper bound, a GPS-only reference, a floor.
 BASELINES: dict[str, Baseline] = {
     "oracle": Baseline("geodesic oracle (privileged map)", "audiopointgoal", "greedy", True),
     # on the blind agent's task (audio + GPS): the walker reads GPS only, the agent it shows up is the blind one

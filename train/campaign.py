@@ -40,10 +40,12 @@ from mjav.rl.budget import frames_per_iteration, parse_frames, resolve_budget
 from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
 from mjav.suite.navigation_tasks import option_names
+from train.baselines import BASELINES, evaluate_baseline
 from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.curves import CURVE_FIELDS, read_curve, set_aside_points_beyond, write_curve
 from train.reference_tables import read_report
 from train.shipped_weights import HANDOFF, committed_frames, committed_weights, export_weights, shipped_frames
+from train.task_overrides import for_task, options_taken
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -67,12 +69,6 @@ GO_ON = "nothing finished is lost (training saved its last finished iteration); 
 DEFAULT_RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "reference"
 
 
-def _task_option(override: str) -> str | None:
-    """The option name of an ``env.task_kwargs.<name>=...`` override, else None."""
-    key = override.partition("=")[0].strip()
-    return key.split(".")[2] if key.startswith("env.task_kwargs.") and key.count(".") >= 2 else None
-
-
 class Campaign:
     """The campaign's state on disk and the steps that advance it (see the module docstring)."""
 
@@ -86,10 +82,9 @@ class Campaign:
         self.curve_episodes, self.test_episodes = curve_episodes, test_episodes
         self.overrides = list(overrides or [])
         self.log = log or _log
-        unused = [o for o in self.overrides if _task_option(o) and not any(
-            _task_option(o) in option_names(self._task(a)) for a in agents)]
-        if unused:
-            raise ConfigError(f"--set {unused[0]}: no task of the agents {', '.join(agents)} takes that option")
+        # the agents' and the scripted baselines' (they run on their own agents' configs) task options
+        self._options_taken = options_taken(self.overrides, [*agents, *(b.runs_on for b in BASELINES.values())],
+                                            self._task_name)
 
     # ------------------------------------------------------------------ paths and state
     def run_dir(self, agent: str) -> Path:
@@ -105,13 +100,14 @@ class Campaign:
             extra.append(f"constraint.budget_joules={self.constrained_budget()}")
         # a task option reaches the agents whose task takes it (depth_size: not the blind agent); __init__ checked
         # that each reaches one
-        takes = option_names(self._task(agent))
-        overrides = [o for o in self.overrides if _task_option(o) in (None, *takes)]
+        overrides = self.overrides
+        if self._options_taken:
+            overrides = for_task(overrides, self._options_taken.get(agent) or option_names(self._task_name(agent)))
         return build_config(agent, "full", PROTOCOL + extra + overrides)
 
-    def _task(self, agent: str) -> str:
+    def _task_name(self, agent: str) -> str:
         """The agent's suite task under the protocol and the overrides that are not task options."""
-        return build_config(agent, "full", PROTOCOL + [o for o in self.overrides if not _task_option(o)])["env"]["task"]
+        return build_config(agent, "full", PROTOCOL + for_task(self.overrides, set()))["env"]["task"]
 
     def constrained_budget(self) -> float:
         """The scheduled agent's measured depth energy per test episode (joules), so the two compare."""
@@ -146,7 +142,7 @@ class Campaign:
         for milestone in self.milestones:
             for agent in self.agents:
                 self.advance(agent, milestone)
-                # as each agent lands, not after all seven (a milestone takes days): the bounds once, after
+                # as each agent lands, not after all seven (a milestone takes days): the scripted baselines once, after
                 # the first agent's evaluation, and the tables and SPL figure with every agent evaluated so far
                 self.baselines()
                 self.write_tables()
@@ -318,16 +314,14 @@ class Campaign:
 
     def baselines(self) -> None:
         """The scripted baselines (``train.baselines.BASELINES``) on the test episodes (once per episode count)."""
-        from train.baselines import BASELINES, evaluate_baseline
-
         out = self.results_dir / "baselines"
         out.mkdir(parents=True, exist_ok=True)
         for name, baseline in BASELINES.items():
             path = out / f"{name}.json"
             done = read_report(path)
             if done is not None and done.get("num_episodes") == self.test_episodes:
-                continue  # another --test-episodes redoes them, so the bounds stand on the agents' episodes
-            report = evaluate_baseline(name, self.config(baseline.agent), self.test_episodes)
+                continue  # another --test-episodes redoes them, so the baselines stand on the agents' episodes
+            report = evaluate_baseline(name, self.config(baseline.runs_on), self.test_episodes)
             with atomic_file(path) as tmp:
                 Path(tmp).write_text(json.dumps(report, indent=1) + "\n")
             self.log(f"campaign: baseline {name}: test success {report['mean']['success']:.3f}")

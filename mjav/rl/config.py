@@ -27,7 +27,7 @@ from mjav.cache import atomic_write_bytes
 from mjav.errors import ConfigError
 from mjav.rl.budget import parse_frames, resolve_budget, resolved_num_envs
 from mjav.rl.presets import AGENTS, BUDGETS
-from mjav.rl.trust import CALLABLE_KEYS, check_class_names
+from mjav.rl.trust import CALLABLE_KEYS, check_class_names, in_trusted_package
 
 
 #: The reference paper's hyperparameters (SoundSpaces' PPO: clip 0.1, 4 epochs, 1 mini-batch, 150-step rollouts, GRU 512).
@@ -239,8 +239,7 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
     _validate_device(cfg["device"])
     _validate_task_kwargs(cfg["env"])
     check_class_names(cfg, allow_any_class, ConfigError)
-    if not allow_any_class:  # a trusted class is the user's code: not imported before the model builds it
-        _validate_distribution(runner["actor"].get("distribution_cfg"))
+    _validate_distribution(runner["actor"].get("distribution_cfg"))
     constraint = cfg.get("constraint")
     if constraint is not None:
         if not (isinstance(constraint.get("budget_joules"), (int, float)) and constraint["budget_joules"] > 0):
@@ -251,9 +250,10 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
 
 def _validate_distribution(distribution_cfg: dict | None) -> None:
     """An option the action distribution does not take, as a ConfigError before any env worker starts
-    (the model builds the distribution only after the envs report their action count). Only for allow-listed
-    classes: resolving one outside mjav, train and rsl_rl would import (run) its module at load time."""
-    if not distribution_cfg:
+    (the model builds the distribution only after the envs report their action count). Only for classes of
+    mjav, train and rsl_rl: resolving another (allowed by ``--trust-config``) would import, that is run,
+    its module at load time; it is checked when the model builds it."""
+    if not distribution_cfg or not in_trusted_package(str(distribution_cfg.get("class_name") or "")):
         return
     from rsl_rl.utils import resolve_class
 

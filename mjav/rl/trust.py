@@ -32,6 +32,15 @@ def _root(name: str) -> str:
     return name.split(".", 1)[0]
 
 
+def in_trusted_package(name: str) -> bool:
+    """Whether resolving ``name`` imports only TRUSTED_PACKAGES' code: a ``"module:attr"`` or ``"module.attr"``
+    of theirs, or a simple name (rsl-rl searches its own packages). Where the attribute leads is
+    ``check_class_names``' concern."""
+    if ":" not in name and "." not in name:
+        return True
+    return _root(name.split(":", 1)[0] if ":" in name else name) in TRUSTED_PACKAGES
+
+
 def check_class_names(cfg: dict, allow_any_class: bool = False, error: type[Exception] = MjavError) -> None:
     """Raise ``error`` (one line: key, value, flag) for a name outside TRUSTED_PACKAGES or one that fails to resolve."""
     if allow_any_class:
@@ -39,9 +48,7 @@ def check_class_names(cfg: dict, allow_any_class: bool = False, error: type[Exce
     from rsl_rl.utils import resolve_callable
 
     for key, name in callable_entries(cfg):
-        qualified = ":" in name or "." in name
-        module = name.split(":", 1)[0] if ":" in name else name
-        if qualified and _root(module) not in TRUSTED_PACKAGES:
+        if not in_trusted_package(name):
             raise error(f"{key}={name!r} is outside {', '.join(TRUSTED_PACKAGES)}: a config may only name those "
                         f"packages' classes unless you trust it like a script and pass {FLAG}")
         try:
