@@ -78,8 +78,10 @@ def test_gps_walker_escapes_a_wall_it_walks_into(two_rooms, tmp_path):
 
 
 def test_gps_walker_needs_a_task_with_gps():
-    audiogoal = SimpleNamespace(observation_spec=lambda: {"depth": None, "spectrogram": None})  # its observations
-    with pytest.raises(PolicyError, match="'pointgoal' observation.*observes depth, spectrogram: use a task with GPS"):
+    audiogoal = SimpleNamespace(observation_spec=lambda: {"depth": None, "spectrogram": None},  # its observations
+                                task=SimpleNamespace(name="audiogoal"))
+    with pytest.raises(PolicyError, match="'pointgoal' observation.*task 'audiogoal' observes depth, spectrogram: "
+                                          "use a task with GPS"):
         GpsWalker().reset(audiogoal)
 
 

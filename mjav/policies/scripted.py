@@ -1,43 +1,17 @@
-"""Scripted policies for demos, videos and baselines: random, forward, a geodesic oracle, a GPS-only walker and a
-depth scheduler.
+"""The scripted policies: random, forward, a geodesic oracle, a GPS-only walker and a depth scheduler.
 
-A policy has ``reset(env)`` (called after ``env.reset()``) and ``act(time_step, env) -> int``. The
-oracle and the scheduler read privileged state (the map, the goal, the robot's pose) from ``env.physics`` and
-``env.episode``: they are oracles and demos, not agents that perceive; the GPS walker reads only its GPS
-observation. Action numbers follow the suite: 0 stop, 1 forward, 2 left, 3 right; in the scheduled task
-``a + 4`` also turns depth on for the next observation.
-
-    policy = make_policy("greedy", seed=0)
+The oracle and the scheduler read privileged state (the map, the goal, the robot's pose) from ``env.physics``
+and ``env.episode``; the GPS walker reads only its GPS observation (``mjav.policies``).
 """
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Callable, Protocol
+from typing import Callable
 
 import dm_env
 import numpy as np
 
-from mjav.errors import MjavError
+from mjav.policies.base import PolicyError
 from mjav.suite.navigation import FORWARD, NUM_MOTIONS, STOP, TURN_LEFT, TURN_RIGHT
-
-
-
-class PolicyError(MjavError, ValueError):
-    """A policy name or checkpoint that cannot be used."""
-
-
-class Policy(Protocol):
-    """What ``record_episode`` and the evaluation loops drive."""
-
-    name: str
-
-    def reset(self, env) -> None:
-        """Start of an episode (``env.reset()`` has been called)."""
-        ...
-
-    def act(self, time_step: dm_env.TimeStep, env) -> int:
-        """The action for the current observation."""
-        ...
 
 
 def _scheduled(env) -> bool:
@@ -224,7 +198,9 @@ class GpsWalker:
 
     def reset(self, env) -> None:
         if "pointgoal" not in env.observation_spec():
-            raise PolicyError(f"{self.name} reads the 'pointgoal' observation (GPS + compass); this task observes "
+            task = getattr(getattr(env, "task", None), "name", None)
+            raise PolicyError(f"{self.name} reads the 'pointgoal' observation (GPS + compass); "
+                              f"{'this task' if task is None else f'task {task!r}'} observes "
                               f"{', '.join(env.observation_spec())}: use a task with GPS")
         cfg = env.physics.controller.cfg
         self._fwd, self._turn = float(cfg.forward_step), np.deg2rad(cfg.turn_angle)
@@ -294,109 +270,3 @@ class StallDepthScheduler:
         depth = self.wants_depth(env)
         a = self.inner.motion(env)
         return a + NUM_MOTIONS if (depth and self._scheduled and a != STOP) else a
-
-
-class CheckpointPolicy:
-    """A trained actor from a ``mjav-train`` checkpoint (file or run folder with ``config.yaml`` beside it).
-
-    torch and ``mjav.rl`` are imported here only; the file is read with ``torch.load(weights_only=True)``
-    (``mjav.rl.checkpoints``; a folder: its newest ``model_<k>.pt``). The actor is built on the first observation, since its
-    encoders are sized from the observations; ``task`` and ``task_kwargs`` tell which task it was
-    trained on, so callers can build a matching environment.
-    """
-
-    def __init__(self, path: str | Path, deterministic: bool = False, device: str = "cpu",
-                 allow_any_class: bool = False) -> None:
-        """Read the checkpoint (a folder: its highest ``model_<k>.pt``) and its run's config.
-
-        ``allow_any_class``: let the config name classes outside mjav, train and rsl_rl (a run folder is code).
-        """
-        from mjav.rl.checkpoints import latest_checkpoint, load_checkpoint
-        from mjav.rl.config import load_config
-
-        ckpt = latest_checkpoint(path)
-        self.cfg = load_config(ckpt.parent / "config.yaml", device=device, allow_any_class=allow_any_class)
-        state = load_checkpoint(ckpt, device)
-        if "actor_state_dict" not in state:
-            raise PolicyError(f"checkpoint {ckpt}: no 'actor_state_dict' (keys: {sorted(state)})")
-        self._state, self.path, self.device, self.deterministic = state["actor_state_dict"], ckpt, device, deterministic
-        self.name = str(self.cfg.get("preset") or ckpt.stem)
-        self._actor = None
-
-    @property
-    def task(self) -> str:
-        """The suite task the checkpoint was trained on."""
-        return str(self.cfg["env"]["task"])
-
-    @property
-    def task_kwargs(self) -> dict:
-        """Its task options (e.g. ``depth_size``, ``depth_period``)."""
-        return dict(self.cfg["env"].get("task_kwargs") or {})
-
-    def _obs(self, observation):
-        import torch
-        from tensordict import TensorDict
-
-        from mjav.envs.worker import as_chw  # the layout the trainer's vectorized env feeds the actor
-
-        return TensorDict({k: torch.from_numpy(as_chw(v)).unsqueeze(0).to(self.device) for k, v in observation.items()},
-                          batch_size=[1], device=self.device)
-
-    def reset(self, env) -> None:
-        self._num_actions = int(env.action_spec().num_values)
-        if self._actor is not None:
-            self._actor.reset()  # a new episode: clear the GRU state
-
-    def act(self, time_step: dm_env.TimeStep, env) -> int:
-        import torch
-
-        obs = self._obs(time_step.observation)
-        if self._actor is None:
-            from mjav.rl.evaluation import build_policy
-
-            self._actor = build_policy(self.cfg, obs, self._num_actions, self._state, self.device)
-        with torch.inference_mode():
-            out = self._actor(obs, stochastic_output=not self.deterministic)
-        out = out.reshape(-1)
-        return int(out.argmax()) if out.numel() == self._num_actions and out.numel() > 1 else int(out[0])
-
-
-#: The scripted policies by name: name -> factory(seed) (``make_policy``, the video and eval CLIs).
-SCRIPTED_POLICIES: dict[str, Callable[[int], Policy]] = {
-    "random": RandomPolicy,
-    "forward": lambda seed: ForwardPolicy(),
-    "greedy": lambda seed: GreedyGeodesic(seed=seed),
-    "gps_walker": lambda seed: GpsWalker(seed=seed),
-    "scheduler": lambda seed: StallDepthScheduler(seed=seed),
-}
-#: Names ``make_policy`` accepts besides a checkpoint path.
-SCRIPTED = tuple(SCRIPTED_POLICIES)
-
-
-def make_policy(spec: str, seed: int = 0) -> Policy:
-    """A policy by name (one of ``SCRIPTED``) or a checkpoint path.
-
-    A checkpoint is a ``model_<k>.pt`` file or a run folder (its latest checkpoint).
-    """
-    if spec in SCRIPTED_POLICIES:
-        return SCRIPTED_POLICIES[spec](seed)
-    if not Path(spec).exists():
-        raise PolicyError(f"policy {spec!r}: not one of {', '.join(SCRIPTED)} and not a checkpoint file or folder")
-    return CheckpointPolicy(spec)
-
-
-def run_episodes(env, make_policy, episodes: int, seed: int = 0) -> list[dict]:
-    """Drive ``env`` (a suite environment) for ``episodes`` episodes with scripted policies.
-
-    ``make_policy(seed + i)`` gives episode ``i``'s policy (seeded per episode, so an episode is
-    reproducible alone). Returns ``env.metrics()`` of each episode with its index and episode id.
-    """
-    results = []
-    for i in range(episodes):
-        ts = env.reset()
-        policy = make_policy(seed + i)
-        policy.reset(env)
-        while not ts.last():
-            ts = env.step(policy.act(ts, env))
-        results.append({"episode": i, "env": 0, "episode_id": env.episode.episode_id, **env.metrics()})
-    return results
