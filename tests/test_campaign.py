@@ -268,6 +268,33 @@ def test_a_handoff_carries_a_run_in_progress_to_a_new_machine(tmp_path, monkeypa
     assert json.loads((out / "eval_test.json").read_text())["episodes"] == report["episodes"]
 
 
+def test_each_curve_point_short_of_the_milestone_hands_the_run_off(tmp_path, monkeypatch):
+    """A machine that goes without ``--handoff`` leaves its run at its newest curve point in the results
+    folder: a new machine continues from there, and the milestone's export removes the handoff."""
+    monkeypatch.setattr(campaign_mod.Campaign, "baselines", lambda self: None)
+    real_train, trained = campaign_mod.Campaign._train, []
+
+    def train_until_the_machine_goes(self, cfg, run_dir, init):
+        if trained:
+            raise RuntimeError("the machine goes")
+        trained.append(cfg["runner"]["max_iterations"])
+        real_train(self, cfg, run_dir, init)
+
+    monkeypatch.setattr(campaign_mod.Campaign, "_train", train_until_the_machine_goes)
+    lines: list[str] = []
+    with pytest.raises(RuntimeError, match="the machine goes"):
+        _campaign(tmp_path, 64, lines).run()  # trains to 16 frames, its curve point, then goes
+    out = tmp_path / "results" / "pointgoal"
+    assert torch.load(out / "handoff" / "policy.pt", weights_only=True)["frames"] == 16
+    assert any("pointgoal: handed off 16 frames" in line for line in lines), lines
+    monkeypatch.setattr(campaign_mod.Campaign, "_train", real_train)
+    lines.clear()
+    _campaign(tmp_path, 64, lines, runs="fresh_runs").advance("pointgoal", 32)
+    assert any("the committed weights at 16 frames" in line and "starting from them" in line for line in lines), lines
+    assert not (out / "handoff").exists()  # the milestone at 32 supersedes it
+    assert json.loads((out / "eval_test.json").read_text())["frames"] == 32
+
+
 def _cell_ok(cell: str) -> bool:
     """'mean [lo, hi]' with lo <= mean <= hi, all in [0, 1]."""
     mean, rest = cell.split(" [")

@@ -177,6 +177,8 @@ class Campaign:
             init = None
             done = self.frames_done(agent, cfg)
             self.curve_point(agent, cfg, done)
+            if done < target:  # the results folder holds the run at its newest point, should the machine go
+                self._hand_off(agent)
         self.finish(agent, cfg, done)
 
     def check_drift(self, agent: str, cfg: dict, folder: Path) -> None:
@@ -285,22 +287,26 @@ class Campaign:
 
         A milestone is hours of training away and a machine may not come back: without this, a run that
         spans machines starts again from its last milestone (on 2026-12-17 a new machine lost sparse_t5's
-        900,000 frames, 1 h 32 min of training). The milestone's export removes the handoff again.
+        900,000 frames, 1 h 32 min of training). The milestone's export removes the handoff again. Training
+        also hands each run off after every curve point short of its milestone, so a machine that goes
+        without a ``--handoff`` leaves its run's last curve point in the results folder (on 2026-12-22 one
+        lost sparse_t2's ~500,000 frames so).
         """
-        handed = []
-        for agent in self.agents:
-            ckpt, state = self._newest(agent)
-            if ckpt is None:
-                continue
-            frames = _frames(state, load_config(ckpt.parent / "config.yaml"))
-            out = self.out_dir(agent)
-            if frames <= max(committed_frames(out) or 0, self.evaluated_frames(agent)):
-                continue
-            _ship(ckpt, out / HANDOFF, frames)
-            self.log(f"campaign: {agent}: handed off {frames:,} frames to {out / HANDOFF} (commit it; a machine "
-                     f"without {self.run_dir(agent)} continues from it)")
-            handed.append(agent)
-        return handed
+        return [agent for agent in self.agents if self._hand_off(agent)]
+
+    def _hand_off(self, agent: str) -> bool:
+        """``agent``'s newest checkpoint into ``<agent>/handoff/`` if it is ahead of the committed weights."""
+        ckpt, state = self._newest(agent)
+        if ckpt is None:
+            return False
+        frames = _frames(state, load_config(ckpt.parent / "config.yaml"))
+        out = self.out_dir(agent)
+        if frames <= max(committed_frames(out) or 0, self.evaluated_frames(agent)):
+            return False
+        _ship(ckpt, out / HANDOFF, frames)
+        self.log(f"campaign: {agent}: handed off {frames:,} frames to {out / HANDOFF} (commit it; a machine "
+                 f"without {self.run_dir(agent)} continues from it)")
+        return True
 
     def set_aside_lost_curve_points(self, agent: str, frames: int) -> None:
         """The agent's curve points beyond ``frames``, where training starts from, measured weights that are
