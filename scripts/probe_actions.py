@@ -10,12 +10,18 @@ probability is that of both actions that end the episode: stop, and stop with a 
 docs/campaign.md used it to tell whether an agent that stops early does so everywhere (a flat,
 entropy-held stop probability) or in chosen states, and how long an episode far from the goal lasts
 on the stop probability alone.
+
+With the critic beside the actor (a run's checkpoint, or a results folder's ``critic.pt``) it also
+prints the critic's value of the observations by stop probability: a stop ends the episode with the
+slack (-0.01) and nothing after it, so where an agent's own value of going on is about that low,
+stopping costs it nothing it expects to get.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -29,8 +35,24 @@ from mjav.rl.training import make_env  # noqa: E402
 from mjav.suite.navigation import stop_actions  # noqa: E402
 
 
-def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """(probabilities (N, actions), distance to the goal (N,)) over ``steps`` steps of ``envs`` val envs."""
+class Probe(NamedTuple):
+    """Per observation of the probe: what the policy would do, how far the goal was, what the critic expects."""
+
+    probs: np.ndarray  # (N, actions) action probabilities
+    dist: np.ndarray  # (N,) distance to the goal from the pointgoal observation (NaN without one)
+    values: np.ndarray  # (N,) the critic's value (NaN without the critic's weights)
+
+
+def _critic_head(source: Path, state: dict) -> dict | None:
+    """The value head's weights: from a run's checkpoint, or a results folder's ``critic.pt`` beside ``policy.pt``."""
+    if "critic_state_dict" in state:
+        return state["critic_state_dict"]
+    critic = Path(source).parent / "critic.pt" if Path(source).is_file() else Path(source) / "critic.pt"
+    return torch.load(critic, map_location="cpu", weights_only=True)["critic_state_dict"] if critic.exists() else None
+
+
+def probe(run: Path, envs: int, steps: int) -> Probe:
+    """Probabilities, goal distances and values over ``steps`` steps of ``envs`` val envs."""
     folder = run if run.is_dir() else run.parent
     try:
         cfg = load_config(folder / "config.yaml")
@@ -42,10 +64,13 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     if state is None:
         raise SystemExit(f"probe_actions: no readable checkpoint in {run}")
     print(f"checkpoint {found}")
+    head = _critic_head(found, state)  # SharedTrunkCritic: a linear value head on the actor's latent
+    if head is not None and set(head) != {"head.weight", "head.bias"}:
+        head = None  # another critic than the shared trunk's: its values are not read here
     cfg = {**cfg, "env": {**cfg["env"], "task_kwargs": {**(cfg["env"]["task_kwargs"] or {}), "num_episodes": 10 * envs}}}
     env = make_env(cfg, split="val", num_envs=envs, base_seed=0, episode_stride=envs)
     torch.manual_seed(0)
-    probs, dist = [], []
+    probs, dist, values = [], [], []
     try:
         obs = env.get_observations()
         policy = build_policy(cfg, obs, env.num_actions, state["actor_state_dict"], "cpu")
@@ -53,13 +78,18 @@ def probe(run: Path, envs: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
             for _ in range(steps):
                 actions = policy(obs, stochastic_output=True)
                 probs.append(policy.distribution.params[0].softmax(-1).numpy().copy())
+                if head is not None:
+                    latent = policy.trunk.latent_for(obs, None).float()
+                    values.append((latent @ head["head.weight"].float().T + head["head.bias"].float())[:, 0].numpy())
                 if "pointgoal" in obs.keys():
                     dist.append(obs["pointgoal"].norm(dim=-1).numpy().copy())
                 obs, _, dones, _ = env.step(actions)
                 policy.reset(dones)
     finally:
         env.close()
-    return np.concatenate(probs), (np.concatenate(dist) if dist else np.full(len(probs) * envs, np.nan))
+    n = len(probs) * envs
+    return Probe(np.concatenate(probs), np.concatenate(dist) if dist else np.full(n, np.nan),
+                 np.concatenate(values) if values else np.full(n, np.nan))
 
 
 def stop_probability(probs: np.ndarray) -> np.ndarray:
@@ -74,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--envs", type=int, default=4)
     p.add_argument("--steps", type=int, default=400)
     args = p.parse_args(argv)
-    probs, dist = probe(args.run, args.envs, args.steps)
+    probs, dist, values = probe(args.run, args.envs, args.steps)
     means = ", ".join(f"{v:.3f}" for v in probs.mean(0))
     print(f"{len(probs)} observations; mean probability per action: {means}")
     stop = stop_probability(probs)
@@ -95,6 +125,14 @@ def main(argv: list[str] | None = None) -> None:
         p = stop[far].mean()
         print(f"  beyond 1 m, at that mean stop probability an episode goes on for 50 more steps with probability "
               f"{(1 - p) ** 50:.2f} (100: {(1 - p) ** 100:.2f})")
+    if np.isfinite(values).any():  # where the agent stops, what does it expect from going on?
+        print(f"critic's value: median {np.median(values):.2f}, quantiles 10/90% "
+              f"{', '.join(f'{v:.2f}' for v in np.quantile(values, [0.1, 0.9]))}")
+        for lo, hi in ((0.0, 0.01), (0.01, 0.05), (0.05, 0.2), (0.2, 1.01)):
+            sel = far & (stop >= lo) & (stop < hi) if far.any() else (stop >= lo) & (stop < hi)
+            if sel.any():
+                print(f"  {'beyond 1 m, ' if far.any() else ''}stop probability {lo:g}-{min(hi, 1):g}: value median "
+                      f"{np.median(values[sel]):.2f}, {(values[sel] < 0).mean():.0%} below 0 ({sel.sum()} observations)")
 
 
 if __name__ == "__main__":

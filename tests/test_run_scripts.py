@@ -31,9 +31,12 @@ def test_compare_runs_lines_up_two_runs_by_iteration(tiny_run, capsys):
 
 
 def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
-    probs, dist = load_script("probe_actions").probe(tiny_run, envs=1, steps=5)
-    assert probs.shape == (5, 4) and dist.shape == (5,)
+    import numpy as np
+
+    probs, dist, values = load_script("probe_actions").probe(tiny_run, envs=1, steps=5)
+    assert probs.shape == (5, 4) and dist.shape == (5,) and values.shape == (5,)
     assert abs(probs.sum(1) - 1).max() < 1e-5 and (dist >= 0).all()
+    assert np.isfinite(values).all() and np.unique(values).size > 1  # the run's critic, one value per observation
 
 
 def test_probe_actions_reads_a_shipped_results_folder(tiny_run, tmp_path):
@@ -48,10 +51,14 @@ def test_probe_actions_reads_a_shipped_results_folder(tiny_run, tmp_path):
     export_weights(checkpoint_files(tiny_run)[-1], tmp_path, frames=32)
     shutil.copy(tiny_run / "config.yaml", tmp_path / "config.yaml")
     probe = load_script("probe_actions").probe
-    (shipped, shipped_dist), (run, run_dist) = probe(tmp_path, envs=1, steps=2), probe(tiny_run, envs=1, steps=2)
+    (shipped, shipped_dist, shipped_values), (run, run_dist, run_values) = (probe(tmp_path, envs=1, steps=2),
+                                                                           probe(tiny_run, envs=1, steps=2))
     # the first observation is the same episode's; later ones may part where fp16 rounding flips a sample
     assert shipped.shape == run.shape == (2, 4) and shipped_dist[0] == run_dist[0]
     assert 0 < np.abs(shipped[0] - run[0]).max() < 0.01  # the fp16 actor, not the run's fp32 checkpoint
+    assert 0 < abs(shipped_values[0] - run_values[0]) < 0.01 * max(1.0, abs(run_values[0]))  # and critic.pt's head
+    (tmp_path / "critic.pt").unlink()  # without the critic: the actions still, no values
+    assert np.isnan(probe(tmp_path, envs=1, steps=2).values).all()
     (tmp_path / "config.yaml").unlink()  # a folder without its config: one line naming the missing file
     with pytest.raises(SystemExit, match=r"probe_actions: no training config at .*config\.yaml"):
         probe(tmp_path, envs=1, steps=2)
