@@ -3,7 +3,7 @@
 One Task class covers them all; the suite's factory functions differ only in which sensors exist,
 how the depth gate works and how many actions there are (reference paper §3.1).
 
-Reward (seed eq. 1): ``d_{t-1} - d_t + slack`` with geodesic d, ``+success_reward`` when the agent
+Reward (the reference paper's eq. 1): ``d_{t-1} - d_t + slack`` with geodesic d, ``+success_reward`` when the agent
 stops within ``success_distance`` of the goal, ``+depth_penalty`` on each step whose action turns
 depth on (scheduled task; not when an energy budget refused the frame, but on the final stop's request
 too: the reference paper charges the choice, and "stop and turn on depth" is one of its eight actions).
