@@ -9,6 +9,8 @@ The config is one plain dict (saved as ``config.yaml`` beside the checkpoints):
   ``"mjav.rl.distributions:CategoricalDistribution"``); ``"mjav.rl.ppo:PaddedPPO"`` (or plain ``"PPO"``) for padded mini-batches;
 * ``optimizer``: Adam's betas/eps, applied to rsl-rl's optimizer after construction;
 * ``constraint``: None, or the energy budget of the Lagrangian variant (``mjav.rl.constrained``);
+* ``depth_penalty_ramp``: None, or ``[start, end]`` frames over which a depth-scheduling task's request
+  penalty is phased in (``mjav.rl.penalty_ramp``);
 * ``threads``: torch CPU threads of the trainer while acting and while updating.
 """
 from __future__ import annotations
@@ -63,6 +65,7 @@ BASE: dict[str, Any] = {
     },
     "optimizer": {"betas": [0.9, 0.999], "eps": 1e-5},
     "constraint": None,
+    "depth_penalty_ramp": None,
     # torch CPU threads of the trainer while acting and while updating; None = torch's default (all
     # cores). rsl-rl's loop is synchronous, so the env workers wait while the trainer acts or updates.
     "threads": {"act": None, "update": None},
@@ -246,6 +249,34 @@ def validate(cfg: dict, allow_any_class: bool = False) -> None:
             raise ConfigError(f"constraint.budget_joules must be > 0 joules, got {constraint.get('budget_joules')!r}")
         if constraint.get("lambda_lr", 0.0) < 0 or constraint.get("lambda_max", 1.0) <= 0:
             raise ConfigError("constraint.lambda_lr must be >= 0 and constraint.lambda_max > 0")
+    if cfg.get("depth_penalty_ramp") is not None:
+        penalty_ramp(cfg)
+
+
+def penalty_ramp(cfg: dict) -> tuple[float, int, int] | None:
+    """``(depth_penalty, start, end)`` of the config's ``depth_penalty_ramp`` (None without one); a
+    ConfigError naming the key when the ramp has nothing to phase in or is not two frame counts."""
+    ramp = cfg.get("depth_penalty_ramp")
+    if ramp is None:
+        return None
+    if not isinstance(ramp, (list, tuple)) or len(ramp) != 2:
+        raise ConfigError(f"depth_penalty_ramp={ramp!r}: write [start, end] in frames, e.g. [500k, 1M]")
+    start, end = (0 if v in (0, "0") else parse_frames(v) for v in ramp)
+    if start > end:
+        raise ConfigError(f"depth_penalty_ramp={ramp!r}: start ({start:,} frames) is after end ({end:,})")
+    from mjav.suite.navigation_tasks import TASKS, task_options
+
+    task = cfg["env"].get("task")
+    if task not in TASKS or task not in TASKS.tagged("scheduled"):
+        raise ConfigError(f"depth_penalty_ramp: task {task!r} does not request depth; it phases in a "
+                          f"depth-scheduling task's penalty ({', '.join(TASKS.tagged('scheduled'))})")
+    if cfg.get("constraint") is not None:
+        raise ConfigError("depth_penalty_ramp with a constraint: the energy budget prices depth already; "
+                          "drop one of the two")
+    penalty = float(task_options(task, cfg["env"].get("task_kwargs")).get("depth_penalty", 0.0))
+    if penalty == 0.0:
+        raise ConfigError(f"depth_penalty_ramp: env.task_kwargs.depth_penalty is 0 for {task!r}: nothing to phase in")
+    return penalty, start, end
 
 
 def _validate_distribution(distribution_cfg: dict | None) -> None:

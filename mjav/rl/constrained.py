@@ -13,13 +13,13 @@ when built with ``track_energy=energy_metric``.
 from __future__ import annotations
 
 import torch
-from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from mjav.envs.vec import MjavVecEnv
+from mjav.rl.wrappers import VecEnvWrapper
 
 
-class LagrangianEnergy(VecEnv):
+class LagrangianEnergy(VecEnvWrapper):
     """A VecEnv wrapper charging ``lambda`` per joule and adapting ``lambda`` towards an episode budget."""
 
     def __init__(
@@ -37,28 +37,14 @@ class LagrangianEnergy(VecEnv):
             raise ValueError(
                 f"LagrangianEnergy needs the env built with track_energy={energy_metric!r}, got {env.track_energy!r}"
             )
-        self.env = env
-        self.num_envs, self.num_actions = env.num_envs, env.num_actions
-        self.max_episode_length, self.device = env.max_episode_length, env.device
-        self.cfg = dict(env.cfg, constraint_budget_joules=budget_joules)
+        super().__init__(env)
+        self.cfg["constraint_budget_joules"] = budget_joules
         self.budget, self.update_every = float(budget_joules), int(update_every)
         self.lambda_lr, self.lambda_max = float(lambda_lr), float(lambda_max)
         self.multiplier = float(lambda_init)
         self.energy_metric = energy_metric
         self._finished: list[float] = []
         self._steps = 0
-
-    @property
-    def episode_length_buf(self) -> torch.Tensor:  # type: ignore[override]
-        return self.env.episode_length_buf
-
-    @episode_length_buf.setter
-    def episode_length_buf(self, value: torch.Tensor) -> None:
-        self.env.episode_length_buf = value
-
-    def get_observations(self) -> TensorDict:
-        """The wrapped env's observations."""
-        return self.env.get_observations()
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Step, charge ``lambda * step_energy``, and update ``lambda`` once per ``update_every`` steps."""
@@ -84,7 +70,3 @@ class LagrangianEnergy(VecEnv):
     def load_state_dict(self, state: dict[str, float]) -> None:
         """Restore the multiplier from a checkpoint."""
         self.multiplier = float(state["lambda"])
-
-    def close(self) -> None:
-        """Close the wrapped env."""
-        self.env.close()

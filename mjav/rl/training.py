@@ -1,4 +1,4 @@
-"""Training a config into a run folder: the vectorized env, its constraint wrapper, resuming, the loop.
+"""Training a config into a run folder: the vectorized env, its reward wrappers, resuming, the loop.
 
 ``train(cfg, run_dir)`` is what ``mjav-train`` (``mjav.rl.cli``) runs after parsing. A run directory holds
 ``config.yaml`` (the full config), ``model_<k>.pt`` checkpoints and tensorboard logs. Both are written
@@ -17,14 +17,15 @@ import torch
 
 from mjav.envs.vec import MjavVecEnv
 from mjav.rl.checkpoints import newest_readable, remove_stale_temporaries, set_aside
-from mjav.rl.budget import resolved_num_envs
-from mjav.rl.config import env_factory, save_config, train_cfg
+from mjav.rl.budget import frames_per_iteration, resolved_num_envs
+from mjav.rl.config import env_factory, penalty_ramp, save_config, train_cfg
 from mjav.rl.constrained import LagrangianEnergy
 from mjav.rl.flops import with_model_flops
+from mjav.rl.penalty_ramp import RequestPenaltyRamp
 from mjav.rl.runner import MjavRunner
 
 __all__ = ["env_factory", "make_env", "prepare_scenes", "prepared_env_config", "resume_from", "seed_everything",
-           "segment_stream", "train", "train_cfg", "wrap_constraint"]
+           "segment_stream", "train", "train_cfg", "wrap_constraint", "wrap_penalty_ramp"]
 
 
 def seed_everything(seed: int) -> None:
@@ -88,6 +89,16 @@ def wrap_constraint(cfg: dict, env: MjavVecEnv) -> Any:
     return LagrangianEnergy(env, c["budget_joules"], cfg["runner"]["num_steps_per_env"],
                             energy_metric=c.get("energy_metric", "energy_depth"), lambda_init=c.get("lambda_init", 0.0),
                             lambda_lr=c.get("lambda_lr", 0.05), lambda_max=c.get("lambda_max", 10.0))
+
+
+def wrap_penalty_ramp(cfg: dict, env: Any, frames_done: int) -> Any:
+    """The request-penalty ramp when the config has one (``depth_penalty_ramp``), else ``env`` itself;
+    ``frames_done``: the run's frames before this segment, where its ramp continues."""
+    ramp = penalty_ramp(cfg)
+    if ramp is None:
+        return env
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    return RequestPenaltyRamp(env, *ramp, frames_done=frames_done, frames_per_step=env.num_envs * world)
 
 
 def _note(line: str) -> None:
@@ -156,10 +167,12 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
         save_config(cfg, run_dir / "config.yaml")
     # the state this segment continues (None: iteration 0), and the checkpoint it is from
     found, begun = _newest_checkpoint(resume, cfg["device"], rank) if resume is not None else (None, initial_weights)
-    stream = segment_stream(int(begun["iter"]) + 1 if begun is not None else 0, rank, world_size)
+    start_iteration = int(begun["iter"]) + 1 if begun is not None else 0
+    stream = segment_stream(start_iteration, rank, world_size)
     seed_everything(cfg["seed"] + stream)
     num_envs = resolved_num_envs(cfg)
     env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + stream * num_envs))
+    env = wrap_penalty_ramp(cfg, env, start_iteration * frames_per_iteration(cfg))
     try:
         runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
                             cfg["optimizer"], cfg.get("threads"))
