@@ -1,6 +1,6 @@
 preset: sparse_t2
 budget: full
-frames: 500000
+frames: 750000
 seed: 0
 device: cpu
 env:
@@ -18,7 +18,7 @@ env:
   max_episode_length: 500
 runner:
   num_steps_per_env: 150
-  max_iterations: 209
+  max_iterations: 313
   save_interval: 25
   log_interval: 10
   obs_groups: null
@@ -61,6 +61,7 @@ optimizer:
   - 0.999
   eps: 1.0e-05
 constraint: null
+depth_penalty_ramp: null
 threads:
   act: null
   update: null
