@@ -91,14 +91,15 @@ def wrap_constraint(cfg: dict, env: MjavVecEnv) -> Any:
                             lambda_lr=c.get("lambda_lr", 0.05), lambda_max=c.get("lambda_max", 10.0))
 
 
-def wrap_penalty_ramp(cfg: dict, env: Any, frames_done: int) -> Any:
+def wrap_penalty_ramp(cfg: dict, env: Any, start_iteration: int) -> Any:
     """The request-penalty ramp when the config has one (``depth_penalty_ramp``), else ``env`` itself;
-    ``frames_done``: the run's frames before this segment, where its ramp continues."""
+    it continues from the frames of the ``start_iteration`` iterations before this segment."""
     ramp = penalty_ramp(cfg)
     if ramp is None:
         return env
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    return RequestPenaltyRamp(env, *ramp, frames_done=frames_done, frames_per_step=env.num_envs * world)
+    per_iteration = frames_per_iteration(cfg)  # all envs of all ranks
+    return RequestPenaltyRamp(env, *ramp, frames_done=start_iteration * per_iteration,
+                              frames_per_step=per_iteration // int(cfg["runner"]["num_steps_per_env"]))
 
 
 def _note(line: str) -> None:
@@ -172,7 +173,7 @@ def train(cfg: dict, run_dir: str | Path, resume: str | Path | None = None,
     seed_everything(cfg["seed"] + stream)
     num_envs = resolved_num_envs(cfg)
     env = wrap_constraint(cfg, make_env(cfg, base_seed=cfg["seed"] + stream * num_envs))
-    env = wrap_penalty_ramp(cfg, env, start_iteration * frames_per_iteration(cfg))
+    env = wrap_penalty_ramp(cfg, env, start_iteration)
     try:
         runner = MjavRunner(env, train_cfg(cfg, list(env.get_observations().keys())), str(run_dir), cfg["device"],
                             cfg["optimizer"], cfg.get("threads"))
