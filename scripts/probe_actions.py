@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a ch
 from mjav.rl.checkpoints import CheckpointError, checkpoint_files, latest_checkpoint, newest_readable  # noqa: E402
 from mjav.rl.config import ConfigError, load_config  # noqa: E402
 from mjav.rl.evaluation import build_policy  # noqa: E402
+from mjav.rl.models import SharedTrunkCritic  # noqa: E402
 from mjav.rl.training import make_env  # noqa: E402
 from mjav.suite.navigation import stop_actions  # noqa: E402
 
@@ -74,13 +75,16 @@ def probe(run: Path, envs: int, steps: int) -> Probe:
     try:
         obs = env.get_observations()
         policy = build_policy(cfg, obs, env.num_actions, state["actor_state_dict"], "cpu")
+        critic = None
+        if head is not None:  # the value head on the actor's own trunk, as in training
+            critic = SharedTrunkCritic(obs, {"critic": policy.trunk.groups}, "critic", 1, cnns=policy.trunk)
+            critic.load_state_dict({k: v.float() for k, v in head.items()})
         with torch.inference_mode():
             for _ in range(steps):
                 actions = policy(obs, stochastic_output=True)
                 probs.append(policy.distribution.params[0].softmax(-1).numpy().copy())
-                if head is not None:
-                    latent = policy.trunk.latent_for(obs, None).float()
-                    values.append((latent @ head["head.weight"].float().T + head["head.bias"].float())[:, 0].numpy())
+                if critic is not None:  # right after the actor on the same observations: its latent, no extra step
+                    values.append(critic(obs)[:, 0].float().numpy())
                 if "pointgoal" in obs.keys():
                     dist.append(obs["pointgoal"].norm(dim=-1).numpy().copy())
                 obs, _, dones, _ = env.step(actions)
