@@ -67,6 +67,9 @@ def test_reference_results_are_labelled_and_kept_apart_from_the_scripted(referen
     assert sorted(main.labels[2:]) == sorted(f"baseline: {b.label}" for b in BASELINES.values())
     successes = [r.mean["success"] for r in main.reports[2:]]
     assert successes == sorted(successes, reverse=True)  # the scripted policies, the most successful first
+    # and not by chance (ties, or the files' alphabetical order, gps_walker first): the oracle leads, random trails
+    assert successes[0] > successes[-1]
+    assert (main.labels[2], main.labels[-1]) == tuple(f"baseline: {BASELINES[b].label}" for b in ("oracle", "random"))
     assert [r.agent for r in main.table1] == ["pointgoal (trained, 16 frames)"]
     assert main.title == "trained agents and baselines: 2 test episodes of room_0"
     # the baselines ran the agents' own episodes (the oracle used to ignore the config's scenes)
