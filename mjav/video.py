@@ -25,7 +25,6 @@ log = logging.getLogger(__name__)
 
 #: Path colours: a step taken while the depth camera was on / off.
 DEPTH_ON_COLOR, DEPTH_OFF_COLOR = "#e7298a", "#1f78b4"
-ACTION_NAMES = ("stop", "forward", "left", "right")
 
 
 @dataclass
@@ -59,8 +58,9 @@ class EpisodeRecord:
 
     def action_name(self, i: int) -> str:
         """Readable name of action ``i`` ("forward", "left+depth", ...)."""
-        a = int(self.actions[i])
-        return ACTION_NAMES[a % 4] + ("+depth" if a >= 4 else "")
+        from mjav.suite.navigation import action_name
+
+        return action_name(int(self.actions[i]))
 
 
 def _loudness(env) -> np.ndarray | None:

@@ -30,6 +30,20 @@ def test_compare_runs_lines_up_two_runs_by_iteration(tiny_run, capsys):
     assert entropy_a == entropy_b == f"{scalars['Loss/entropy'][1]:.3f}"  # the same run on both sides
 
 
+def test_training_logs_each_actions_probability_over_its_rollout(tiny_run):
+    """Policy/action_probability/<name>: the rollout's mean probability per action (mjav.rl.ppo), named by
+    mjav.suite.navigation.action_name, kept out of the Loss/ tags."""
+    scalars = load_script("compare_runs").read_scalars(tiny_run)
+    names = ("stop", "forward", "left", "right")
+    probs = [scalars[f"Policy/action_probability/{n}"] for n in names]
+    assert all(sorted(p) == [0, 1] for p in probs)  # one value per iteration
+    for it in (0, 1):
+        assert sum(p[it] for p in probs) == pytest.approx(1.0, abs=1e-5)
+    # iteration 0 acts with the untrained policy: the pointgoal preset's uniform start (logits ~0.01 gain)
+    assert all(abs(p[0] - 0.25) < 0.03 for p in probs)
+    assert not [tag for tag in scalars if tag.startswith("Loss/action_probability")]
+
+
 def test_probe_actions_gives_a_distribution_per_observation(tiny_run):
     import numpy as np
 

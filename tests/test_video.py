@@ -75,3 +75,13 @@ def test_cli_writes_a_gif_and_reports_bad_input(open_room, tmp_path, capsys):
     assert "no_such_scene" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--max-steps", "0"])
+
+
+def test_action_names_agree_with_the_actions_that_end_an_episode():
+    """The overlay's and the training log's names (mjav.suite.navigation.action_name) for the 8 actions of
+    a depth-scheduling task: a request adds "+depth", and "stop" names exactly the actions that end it."""
+    from mjav.suite.navigation import action_name, stop_actions
+
+    names = [action_name(a) for a in range(8)]
+    assert names == ["stop", "forward", "left", "right", "stop+depth", "forward+depth", "left+depth", "right+depth"]
+    assert tuple(a for a, n in enumerate(names) if n.startswith("stop")) == stop_actions(8)

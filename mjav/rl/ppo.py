@@ -8,6 +8,12 @@ ones (what a config naming plain ``PPO`` gets). Both take, besides rsl-rl's PPO 
   rate); ``mjav.rl.runner.MjavRunner`` passes the config's ``optimizer`` section;
 * ``threads``: ``{"act": n, "update": m}``, torch CPU threads while acting and while updating (the env
   workers are idle during the update, so the trainer may use more there). None = torch's default.
+
+With a categorical policy (``mjav.rl.distributions.CategoricalDistribution``, whose stored parameters
+are log-probabilities) ``update`` also returns each action's mean probability over the rollout it
+trained on, as ``action_probability/<index>``; ``mjav.rl.runner`` logs them as
+``Policy/action_probability/<name>``. An action whose probability falls to ~0 shows there at once (on
+2026-12-22 ``sparse_t2``'s stop did, for ~20 iterations, and only a curve point's val success told).
 """
 from __future__ import annotations
 
@@ -17,7 +23,11 @@ import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.storage import RolloutStorage
 
+from mjav.rl.distributions import CategoricalDistribution
 from mjav.rl.storage import SegmentRolloutStorage
+
+#: prefix of the rollout's mean action probabilities in ``update``'s result (not losses: the runner logs them apart)
+ACTION_PROBABILITY = "action_probability/"
 
 
 class PaddedPPO(PPO):
@@ -53,9 +63,19 @@ class PaddedPPO(PPO):
         """rsl-rl's update with ``update_threads`` torch threads, back to ``act_threads`` afterwards."""
         torch.set_num_threads(self.update_threads)
         try:
-            return super().update()
+            probs = self._rollout_action_probabilities()  # before the update clears the storage
+            return {**super().update(), **probs}
         finally:
             torch.set_num_threads(self.act_threads)
+
+    def _rollout_action_probabilities(self) -> dict[str, float]:
+        """Mean probability of each action over the stored rollout (categorical policies only; else {})."""
+        params = self.storage.distribution_params
+        if not isinstance(getattr(self.actor, "distribution", None), CategoricalDistribution) or not params:
+            return {}
+        with torch.no_grad():
+            mean = params[0].float().exp().reshape(-1, params[0].shape[-1]).mean(0)
+        return {f"{ACTION_PROBABILITY}{i}": float(v) for i, v in enumerate(mean)}
 
 
 class SegmentPPO(PaddedPPO):

@@ -23,6 +23,8 @@ from tqdm import tqdm
 from mjav.envs.vec import EnvWorkerError
 from mjav.rl.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from mjav.rl.interrupt import signals_deferred
+from mjav.rl.ppo import ACTION_PROBABILITY
+from mjav.suite.navigation import action_name
 
 __all__ = ["CheckpointError", "MjavRunner", "load_checkpoint"]
 
@@ -36,11 +38,18 @@ class _PeriodicLogger(Logger):
         self.bar = tqdm(total=total, desc="iterations", unit="it", dynamic_ncols=True)
 
     def log(self, it: int, start_it: int, total_it: int, *args: Any, **kwargs: Any) -> None:  # type: ignore[override]
+        # the rollout's action probabilities ride in the update's result (mjav.rl.ppo), but are not losses
+        losses = kwargs.get("loss_dict") or {}
+        probs = {k[len(ACTION_PROBABILITY):]: v for k, v in losses.items() if k.startswith(ACTION_PROBABILITY)}
+        if probs:
+            kwargs["loss_dict"] = {k: v for k, v in losses.items() if not k.startswith(ACTION_PROBABILITY)}
         buffer = io.StringIO()
         with contextlib.redirect_stdout(buffer):
             super().log(it, start_it, total_it, *args, **kwargs)
         if self.writer is None:
             return
+        for index, value in probs.items():
+            self.writer.add_scalar(f"Policy/action_probability/{action_name(int(index))}", value, it)
         self.bar.update(1)
         if self.rewbuffer:
             self.bar.set_postfix(reward=f"{sum(self.rewbuffer) / len(self.rewbuffer):.2f}")

@@ -34,6 +34,13 @@ from mjav.suite.metrics import EpisodeMetrics
 
 STOP, FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 NUM_MOTIONS = 4
+#: the motions' names, by index (STOP, FORWARD, TURN_LEFT, TURN_RIGHT)
+MOTION_NAMES = ("stop", "forward", "left", "right")
+
+
+def action_name(action: int) -> str:
+    """Readable name of a navigation action: its motion, with "+depth" for a depth request (action >= 4)."""
+    return MOTION_NAMES[action % NUM_MOTIONS] + ("+depth" if action >= NUM_MOTIONS else "")
 
 
 def stop_actions(num_actions: int) -> tuple[int, ...]:
