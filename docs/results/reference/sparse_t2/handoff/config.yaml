@@ -1,6 +1,6 @@
 preset: sparse_t2
 budget: full
-frames: 1250000
+frames: 2000000
 seed: 0
 device: cpu
 env:
@@ -18,7 +18,7 @@ env:
   max_episode_length: 500
 runner:
   num_steps_per_env: 150
-  max_iterations: 521
+  max_iterations: 834
   save_interval: 25
   log_interval: 10
   obs_groups: null
