@@ -63,6 +63,7 @@ def run(task: str, task_kwargs: dict, steps: int, workers: int, seed: int = 0) -
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m mjav.bench`` (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", nargs="+", default=["pointgoal"])
     parser.add_argument("--scene", default="apartment_0")

@@ -136,6 +136,7 @@ def preview(scene: str, out: str | Path, seed: int = 0, size: int = 128) -> Path
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Command line: ``python -m mjav.preview --scene NAME --out FILE.png``."""
     parser = argparse.ArgumentParser(description="Write a PNG preview of a scene: map + RGB and depth camera frames.")
     parser.add_argument("--scene", default="apartment_0", help="catalog name or scene folder")
     parser.add_argument("--out", default="preview.png")

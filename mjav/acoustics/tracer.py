@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjav.acoustics.geometry import SURFACE_EPS, RayEngine
+
+if TYPE_CHECKING:
+    from scipy.sparse import csr_matrix
 
 
 @dataclass
@@ -270,7 +274,7 @@ def supported_bins(support: np.ndarray | None, n_bins: int) -> int | np.ndarray:
     return n_bins if len(low) == 0 else peak + int(low[0])
 
 
-def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float):
+def neighbour_pool(engine: RayEngine, receivers: np.ndarray, radius: float) -> csr_matrix:
     """Sparse (R, R) 0/1 matrix joining each receiver to those within ``radius`` that it can see.
 
     The decay time is a smooth property of a room, so it is fitted on the pooled histograms of

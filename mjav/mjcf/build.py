@@ -37,7 +37,8 @@ class BuildConfig:
     color_levels: int = 8  # per channel, when grouping the visual mesh into per-colour geoms
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int, min_faces: int = 24):
+def decimate(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, budget: int, min_faces: int = 24
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reduce a mesh towards ``budget`` triangles, keeping per-face colours (nearest old face).
 
     Connected parts are simplified one by one: heavy parts (more than ``min_faces`` triangles: a

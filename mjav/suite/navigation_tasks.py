@@ -90,7 +90,7 @@ def load_scenes(refs: list, episodes: EpisodeOptions) -> dict:
     return bundles
 
 
-def episodes_for(scenes: dict, scene: SceneOptions, episodes: EpisodeOptions):
+def episodes_for(scenes: dict, scene: SceneOptions, episodes: EpisodeOptions) -> RandomEpisodes | FixedEpisodes:
     """Random episodes (training) or a fixed set (evaluation; the split's shipped file)."""
     sampling = episodes.episode_sampling or ("random" if scene.split == "train" else "fixed")
     if sampling == "random":

@@ -39,6 +39,7 @@ def book_row(rng, x0: float, x1: float, y0: float, y1: float, z: float, max_h: f
 
 
 def cup(rng, x: float, y: float, z: float) -> list:
+    """A mug with a handle standing at ``(x, y)`` on a surface at height ``z``."""
     c = tint(rng, "tile", [(236, 236, 232), (190, 60, 50), (60, 90, 150)][int(rng.integers(3))])
     r = rng.uniform(0.035, 0.045)
     return [Cyl(x, y, r, z, z + rng.uniform(0.08, 0.11), "tile", c, sections=12),
@@ -46,6 +47,7 @@ def cup(rng, x: float, y: float, z: float) -> list:
 
 
 def bowl(rng, x: float, y: float, z: float) -> list:
+    """A flared bowl at ``(x, y, z)``, with up to three fruit in it."""
     c = tint(rng, "tile", [(236, 236, 232), (120, 160, 190), (180, 120, 80)][int(rng.integers(3))])
     r = rng.uniform(0.08, 0.14)
     parts = [Cyl(x, y, r * 0.55, z, z + 0.08, "tile", c, sections=16, r_top=r)]
@@ -57,6 +59,7 @@ def bowl(rng, x: float, y: float, z: float) -> list:
 
 
 def vase(rng, x: float, y: float, z: float) -> list:
+    """A two-part vase at ``(x, y, z)``, half the time with flowers."""
     c = tint(rng, "tile", [(60, 90, 120), (200, 190, 170), (150, 70, 50), (40, 40, 40)][int(rng.integers(4))])
     r, h = rng.uniform(0.04, 0.08), rng.uniform(0.15, 0.32)
     parts = [Cyl(x, y, r, z, z + 0.6 * h, "tile", c, sections=12, r_top=r * 1.2),
@@ -100,6 +103,7 @@ def surface_clutter(rng, x0: float, x1: float, y0: float, y1: float, z: float, n
 
 
 def table_lamp(rng, x: float, y: float, z: float) -> list:
+    """A lamp with a metal stand and a cloth shade at ``(x, y, z)``."""
     metal, cloth = tint(rng, "metal"), tint(rng, "fabric", (230, 220, 190))
     h = rng.uniform(0.3, 0.42)
     return [Cyl(x, y, 0.07, z, z + 0.02, "metal", metal, sections=12),

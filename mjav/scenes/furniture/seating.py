@@ -34,6 +34,7 @@ def sofa(rng, wide: bool = True) -> Item:
 
 
 def armchair(rng) -> Item:
+    """A one-seat sofa."""
     return sofa(rng, wide=False)
 
 

@@ -35,6 +35,7 @@ def shelf(rng, narrow: bool = False) -> Item:
 
 
 def console(rng) -> Item:
+    """A narrow shelf (a console table against a wall)."""
     return shelf(rng, narrow=True)
 
 

@@ -60,6 +60,7 @@ def dining_set(rng, meeting: bool = False) -> Item:
 
 
 def meeting_set(rng) -> Item:
+    """A long meeting table on metal legs with chairs on both long sides."""
     return dining_set(rng, meeting=True)
 
 
