@@ -26,6 +26,23 @@ def test_the_shipped_results_readme_is_what_the_tables_give():
         "docs/results/reference/README.md is stale: regenerate it with reference_readme (docs/campaign.md)")
 
 
+def test_an_agent_in_training_says_so_in_both_tables(tmp_path):
+    """An agent with curve points and no test evaluation is "training" at its newest point, not "not trained
+    yet"; one with neither is "not trained yet" (a README that said the second of a run in progress misled)."""
+    from train.campaign import ORDER
+    from train.curves import write_curve
+    from train.reference_tables import reference_readme
+
+    for agent, frames in (("pointgoal", (252_000, 501_600)), ("scheduled", (252_000,))):
+        write_curve(tmp_path / agent / "curve.csv", [{"frames": f, "success": 0.0, "spl": 0.0, "episodes": 100}
+                                                     for f in frames])
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ")
+            for line in reference_readme(tmp_path, ORDER, draw=False).splitlines() if line.startswith("| ")}
+    assert rows["PointGoal"][2] == "training (501,600 frames, not evaluated yet)"
+    assert rows["AudioPointGoal-Sparse, learned"][1] == "training (252,000 frames, not evaluated yet)"
+    assert rows["AudioPointGoal-Blind"][2] == "not trained yet" and rows["AudioPointGoal-Sparse, naive-2"][1] == "not trained yet"
+
+
 def test_the_readme_status_quotes_each_shipped_curves_newest_point():
     """README's "Where it stands" names every agent with a shipped curve and its newest val point, as the
     curve has it (success to 2 places, SPL to 3), and every shipped test evaluation's success, SPL and

@@ -122,6 +122,27 @@ def test_shipped_results_are_consistent():
         assert ids == [e["episode_id"] for e in reports[0].episodes]  # every pair ran the same episodes
 
 
+def test_the_readme_energy_sentence_is_the_shipped_scripted_results():
+    """README's sentence on what depth every 5th / 2nd step saves quotes the shipped stumbling-oracle reports
+    (rounded to the joule): regenerated results without the sentence moved fail here (it once quoted a
+    scene generator's older figures)."""
+    import re
+
+    readme = " ".join((SHIPPED.parent.parent / "README.md").read_text().split())
+    mean = {t: json.loads((SHIPPED / f"audiopointgoal{t}_stumbling.json").read_text())["mean"]
+            for t in ("", "_sparse_t5", "_sparse_t2")}
+    found = re.search(r"motion ([\d,]+) J of ([\d,]+) J for the stumbling oracle.*?depth every 5th step saves ~(\d+) J "
+                      r"\(([\d.]+)%\): the depth camera's own share falls from ~(\d+) J to ~(\d+) J\. "
+                      r"Depth every 2nd step saves only ~(\d+) J", readme)
+    assert found is not None, "README.md lost its sentence on the stumbling oracle's energy"
+    always, t5, t2 = mean[""], mean["_sparse_t5"], mean["_sparse_t2"]
+    saved5 = always["energy_joules"] - t5["energy_joules"]
+    want = (f"{always['energy_motion']:,.0f}", f"{always['energy_joules']:,.0f}", f"{saved5:.0f}",
+            f"{100 * saved5 / always['energy_joules']:.1f}", f"{always['energy_depth']:.0f}", f"{t5['energy_depth']:.0f}",
+            f"{always['energy_joules'] - t2['energy_joules']:.0f}")
+    assert found.groups() == want, f"README.md quotes {found.groups()}; notebooks/results say {want}"
+
+
 def test_shipped_results_match_the_current_code():
     """Rerun the first episodes of one shipped pair: a change that moves the numbers fails here until
     ``python scripts/regenerate.py --only notebook-results`` is rerun and committed."""

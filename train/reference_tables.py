@@ -69,6 +69,12 @@ def _rates(report: dict) -> tuple[str, str]:
     return out[0], out[1]
 
 
+def _not_evaluated(results_dir: Path, agent: str) -> str:
+    """The frames cell of an agent without a test evaluation: training (its newest curve point) or not yet."""
+    frames = [int(r["frames"]) for r in read_curve(results_dir / agent / "curve.csv")]
+    return f"training ({max(frames):,} frames, not evaluated yet)" if frames else "not trained yet"
+
+
 def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = True) -> str:
     """The results folder's README (see the module docstring); ``draw=False`` leaves ``spl_vs_frames.png``
     as it is (a test comparing the shipped README)."""
@@ -90,7 +96,7 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = Tr
     for a in TABLE1:
         label, sensors, s, spl, _ = REFERENCE[a]
         r = done.get(a)
-        cells = ("not trained yet", "", "") if r is None else (f"{int(r.get('frames', 0)):,}", _ci(r, "success"),
+        cells = (_not_evaluated(results_dir, a), "", "") if r is None else (f"{int(r.get('frames', 0)):,}", _ci(r, "success"),
                                                               _ci(r, "spl"))
         lines.append(f"| {label} | {sensors} | {' | '.join(cells)} | {_ref(s)} | {_ref(spl)} |")
     lines += ["", "## Table 2", "",
@@ -103,7 +109,7 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = Tr
         label, _, s, spl, rate = REFERENCE[a]
         r = done.get(a)
         if r is None:
-            cells = " | ".join(("not trained yet",) + ("",) * 5)  # frames, success, SPL, 2 rates, energy
+            cells = " | ".join((_not_evaluated(results_dir, a),) + ("",) * 5)  # frames, success, SPL, 2 rates, energy
         else:
             request, on = _rates(r)
             energy = (f"{_mean(r, 'energy_joules')} ({_mean(r, 'energy_sensing')} / {_mean(r, 'energy_compute')} / "
