@@ -1,4 +1,4 @@
-"""The reference campaign: train the reference paper's seven agents, evaluate them, write their results.
+"""The reference campaign: train the paper's six agents and an energy-constrained one, evaluate them, ship results.
 
     python -m train.campaign --frames 4M                 # run (or continue) the whole campaign
     python -m train.campaign --frames 4M --status        # where it stands; starts nothing
