@@ -2,7 +2,7 @@
 
 The old scenes are read from another cache's scene folders, built by the old generator from a
 checkout of it (``git worktree add /tmp/v1 6aa605d``, then ``PYTHONPATH=/tmp/v1 MJAV_CACHE=/tmp/old
-python scripts/measure_scene_costs.py``, and ``--old-scenes /tmp/old/scenes``); both are
+python scripts/measure_scene_costs.py``, and ``--old-scenes /tmp/old/scenes/1``); both are
 rendered by this tree's MJCF build and depth sensor, which for scenes under the visual triangle
 budget is the old pipeline exactly. Per scene: the same 4 episode starts for each version (a
 seeded sampler on each version's own navgrid), alternately, ``--rounds`` times 5 frames; medians.

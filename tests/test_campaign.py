@@ -105,6 +105,25 @@ def test_a_task_option_reaches_the_agents_whose_task_takes_it(tmp_path):
                               overrides=["env.task_kwargs.depth_sise=40", "env.task_kwargs.fov=90"])
 
 
+def test_a_penalty_ramp_reaches_the_agents_that_take_it(tmp_path):
+    """``--set depth_penalty_ramp`` for a scheduled-agent pilot: the scheduled agent trains with it; the
+    always-on and blind agents, on whose configs the scripted baselines run after the milestone, go without
+    it (they used to refuse it there, hours into the pilot); a campaign where no agent takes it (the constrained
+    agent's budget prices depth already) is refused."""
+    ramp = "depth_penalty_ramp=[500k, 1M]"
+    c = campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("scheduled",),
+                              overrides=[ramp, "env.task_kwargs.depth_size=40"])
+    assert c.config("scheduled")["depth_penalty_ramp"] == ["500k", "1M"]
+    for agent in ("audiopointgoal", "audiopointgoal_blind"):
+        assert c.config(agent).get("depth_penalty_ramp") is None
+    assert c.config("audiopointgoal")["env"]["task_kwargs"]["depth_size"] == 40
+    with pytest.raises(campaign_mod.ConfigError, match=r"^--set depth_penalty_ramp=\[500k, 1M\]: none of the agents "
+                                                       r"pointgoal, constrained takes it \(depth_penalty_ramp: task "
+                                                       r"'pointgoal' does not request depth"):
+        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("pointgoal", "constrained"),
+                              overrides=[ramp])
+
+
 def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys):
     """A kill (SIGTERM) mid-campaign: the workers' finally blocks run, one line says how to go on, exit 143."""
     import os

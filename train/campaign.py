@@ -39,13 +39,12 @@ from mjav.paths import cache_dir
 from mjav.rl.budget import frames_per_iteration, parse_frames, resolve_budget
 from mjav.rl.config import ConfigError, build_config, load_config
 from mjav.rl.interrupt import TrainingInterrupted, stop_on_signals
-from mjav.suite.navigation_tasks import option_names
 from train.baselines import BASELINES, evaluate_baseline
 from train.drift import FOLLOWED_KEYS, config_drift, flat
 from train.curves import CURVE_FIELDS, read_curve, set_aside_points_beyond, write_curve
 from train.reference_tables import read_report
 from train.shipped_weights import HANDOFF, committed_frames, committed_weights, export_weights, shipped_frames
-from train.task_overrides import for_task, options_taken
+from train.task_overrides import CampaignOverrides
 
 #: training order of the agents (the most informative first; ``constrained`` needs ``scheduled``'s energy)
 ORDER = ("audiopointgoal", "scheduled", "sparse_t5", "audiopointgoal_blind", "sparse_t2", "pointgoal", "constrained")
@@ -82,15 +81,17 @@ class Campaign:
         self.curve_episodes, self.test_episodes = curve_episodes, test_episodes
         self.overrides = list(overrides or [])
         self.log = log or _log
-        # the agents' and the scripted baselines' (they run on their own agents' configs) task options
-        self._options_taken = options_taken(self.overrides, [*agents, *(b.runs_on for b in BASELINES.values())],
-                                            self._task_name)
+        # the scripted baselines run on their own agents' configs: a task option may be for them alone
+        self._overrides = CampaignOverrides(self.overrides, agents, tuple(b.runs_on for b in BASELINES.values()),
+                                            lambda a, given: build_config(a, "full", PROTOCOL + given))
 
     # ------------------------------------------------------------------ paths and state
     def run_dir(self, agent: str) -> Path:
+        """The agent's run folder (checkpoints, tensorboard log, its own curve.csv)."""
         return self.runs_dir / agent
 
     def out_dir(self, agent: str) -> Path:
+        """The agent's results folder (what ships)."""
         return self.results_dir / agent
 
     def config(self, agent: str) -> dict:
@@ -98,16 +99,12 @@ class Campaign:
         extra = []
         if agent == "constrained":
             extra.append(f"constraint.budget_joules={self.constrained_budget()}")
-        # a task option reaches the agents whose task takes it (depth_size: not the blind agent); __init__ checked
-        # that each reaches one
-        overrides = self.overrides
-        if self._options_taken:
-            overrides = for_task(overrides, self._options_taken.get(agent) or option_names(self._task_name(agent)))
-        return build_config(agent, "full", PROTOCOL + extra + overrides)
+        # an override reaches the agents that take it (depth_size: not the blind agent; depth_penalty_ramp: the
+        # scheduled agent, not the always-on agent the baselines run on)
+        def build(given: list[str]) -> dict:
+            return build_config(agent, "full", PROTOCOL + extra + given)
 
-    def _task_name(self, agent: str) -> str:
-        """The agent's suite task under the protocol and the overrides that are not task options."""
-        return build_config(agent, "full", PROTOCOL + for_task(self.overrides, set()))["env"]["task"]
+        return build(self._overrides.reaching(agent, build))
 
     def constrained_budget(self) -> float:
         """The scheduled agent's measured depth energy per test episode (joules), so the two compare."""

@@ -1,13 +1,18 @@
 """Campaign-wide ``--set`` overrides over agents of different tasks: a task option reaches the agents whose
 task takes it (``env.task_kwargs.depth_size`` skips the blind agent, which has no depth), and an option no
-agent's task takes is refused up front (a typo would otherwise surface hours later, or never).
+agent's task takes is refused up front (a typo would otherwise surface hours later, or never). The same for
+the run-level keys only some agents take (``AGENT_KEYS``: ``depth_penalty_ramp`` reaches the scheduled agent,
+not the always-on agent whose config the scripted baselines run on).
 """
 from __future__ import annotations
 
 from typing import Callable
 
-from mjav.rl.config import ConfigError, parse_override
+from mjav.rl.config import ConfigError, parse_override, ramp_refusal
 from mjav.suite.navigation_tasks import option_names
+
+#: ``build(agent, overrides)``: the agent's config under the campaign's protocol and these overrides
+Build = Callable[[str, list[str]], dict]
 
 
 def task_option(override: str) -> str | None:
@@ -32,3 +37,63 @@ def options_taken(overrides: list[str], agents: list[str], task_name: Callable[[
 def for_task(overrides: list[str], takes: set[str]) -> list[str]:
     """``overrides`` without the task options outside ``takes`` (the order kept: a later override wins)."""
     return [o for o in overrides if task_option(o) in (None, *takes)]
+
+
+#: run-level config keys that only some agents take -> why a config built without the key cannot take it (or None)
+AGENT_KEYS: dict[str, Callable[[dict], str | None]] = {"depth_penalty_ramp": ramp_refusal}
+
+
+def agent_key(override: str) -> str | None:
+    """The key of an override of one of ``AGENT_KEYS``, else None."""
+    path, _ = parse_override(override)
+    return path[0] if len(path) == 1 and path[0] in AGENT_KEYS else None
+
+
+def for_agent(overrides: list[str], build: Callable[[list[str]], dict]) -> list[str]:
+    """``overrides`` without the ``AGENT_KEYS`` ones that the agent cannot take (``build``: its config from
+    overrides), the order kept."""
+    keyed = [o for o in overrides if agent_key(o)]
+    if not keyed:
+        return overrides
+    plain = build([o for o in overrides if not agent_key(o)])
+    refused = {o for o in keyed if AGENT_KEYS[agent_key(o)](plain) is not None}
+    return [o for o in overrides if o not in refused]
+
+
+def check_agent_keys(overrides: list[str], agents: tuple[str, ...], plain_config: Callable[[str], dict]) -> None:
+    """ConfigError for an ``AGENT_KEYS`` override that none of ``agents`` takes, with the first one's reason
+    (``plain_config(agent)``: the agent's config without the ``AGENT_KEYS`` overrides)."""
+    for override in overrides:
+        key = agent_key(override)
+        if key is None:
+            continue
+        reasons = [AGENT_KEYS[key](plain_config(agent)) for agent in agents]
+        if all(reasons):
+            raise ConfigError(f"--set {override}: none of the agents {', '.join(agents)} takes it ({reasons[0]})")
+
+
+class CampaignOverrides:
+    """A campaign's ``--set`` overrides as they reach each agent: task options to the agents whose task takes
+    them, ``AGENT_KEYS`` to the agents that take them; one that reaches no agent is refused here, up front.
+
+    ``agents``: the campaign's; ``also``: agents whose configs run beside them (the scripted baselines': a task
+    option may be for them alone); ``build``: see ``Build``.
+    """
+
+    def __init__(self, overrides: list[str], agents: tuple[str, ...], also: tuple[str, ...], build: Build) -> None:
+        self.overrides, self._build = list(overrides), build
+        self._taken = options_taken(self.overrides, [*agents, *also], self.task_name)
+        check_agent_keys(self.overrides, agents, lambda a: build(a, [o for o in self._task_options(a) if not agent_key(o)]))
+
+    def task_name(self, agent: str) -> str:
+        """The agent's suite task under the overrides that are neither task options nor ``AGENT_KEYS``."""
+        return self._build(agent, [o for o in for_task(self.overrides, set()) if not agent_key(o)])["env"]["task"]
+
+    def _task_options(self, agent: str) -> list[str]:
+        if not self._taken:
+            return self.overrides
+        return for_task(self.overrides, self._taken.get(agent) or option_names(self.task_name(agent)))
+
+    def reaching(self, agent: str, build: Callable[[list[str]], dict]) -> list[str]:
+        """The overrides that reach ``agent`` (``build(overrides)``: its config, with what the campaign adds)."""
+        return for_agent(self._task_options(agent), build)

@@ -39,7 +39,7 @@ worker saves the last finished iteration too and exits with 75 (restartable: res
 EVAL_DOC = """Evaluate a checkpoint (or a random policy) on a split's fixed episodes; write JSON and a markdown table.
 
     mjav-eval runs/pointgoal/quick_s0                      # latest checkpoint, 1000 test episodes
-    mjav-eval runs/pointgoal/quick_s0/model_59.pt --episodes 100 --split val
+    mjav-eval runs/pointgoal/quick_s0/model_125.pt --episodes 100 --split val
     mjav-eval runs/pointgoal/quick_s0 --random             # the random-policy baseline, same episodes
 
 The split's fixed episode set (val and test: the shipped files, ``mjav.scenes.episode_sets``) is

@@ -264,19 +264,28 @@ def penalty_ramp(cfg: dict) -> tuple[float, int, int] | None:
     start, end = (0 if v in (0, "0") else parse_frames(v) for v in ramp)
     if start > end:
         raise ConfigError(f"depth_penalty_ramp={ramp!r}: start ({start:,} frames) is after end ({end:,})")
+    refusal = ramp_refusal(cfg)
+    if refusal is not None:
+        raise ConfigError(refusal)
+    from mjav.suite.navigation_tasks import task_options
+
+    return float(task_options(cfg["env"]["task"], cfg["env"].get("task_kwargs"))["depth_penalty"]), start, end
+
+
+def ramp_refusal(cfg: dict) -> str | None:
+    """Why ``cfg``'s agent cannot take a ``depth_penalty_ramp`` (a ConfigError's line), or None if it can: its
+    task must charge a depth request, without an energy constraint (which prices depth already)."""
     from mjav.suite.navigation_tasks import TASKS, task_options
 
     task = cfg["env"].get("task")
     if task not in TASKS or task not in TASKS.tagged("scheduled"):
-        raise ConfigError(f"depth_penalty_ramp: task {task!r} does not request depth; it phases in a "
-                          f"depth-scheduling task's penalty ({', '.join(TASKS.tagged('scheduled'))})")
+        return (f"depth_penalty_ramp: task {task!r} does not request depth; it phases in a "
+                f"depth-scheduling task's penalty ({', '.join(TASKS.tagged('scheduled'))})")
     if cfg.get("constraint") is not None:
-        raise ConfigError("depth_penalty_ramp with a constraint: the energy budget prices depth already; "
-                          "drop one of the two")
-    penalty = float(task_options(task, cfg["env"].get("task_kwargs")).get("depth_penalty", 0.0))
-    if penalty == 0.0:
-        raise ConfigError(f"depth_penalty_ramp: env.task_kwargs.depth_penalty is 0 for {task!r}: nothing to phase in")
-    return penalty, start, end
+        return "depth_penalty_ramp with a constraint: the energy budget prices depth already; drop one of the two"
+    if float(task_options(task, cfg["env"].get("task_kwargs")).get("depth_penalty", 0.0)) == 0.0:
+        return f"depth_penalty_ramp: env.task_kwargs.depth_penalty is 0 for {task!r}: nothing to phase in"
+    return None
 
 
 def _validate_distribution(distribution_cfg: dict | None) -> None:
