@@ -1,6 +1,6 @@
 preset: pointgoal
 budget: full
-frames: 500000
+frames: 1000000
 seed: 0
 device: cpu
 env:
@@ -17,7 +17,7 @@ env:
   max_episode_length: 500
 runner:
   num_steps_per_env: 150
-  max_iterations: 209
+  max_iterations: 417
   save_interval: 25
   log_interval: 10
   obs_groups: null
