@@ -122,6 +122,11 @@ def test_a_penalty_ramp_reaches_the_agents_that_take_it(tmp_path):
                                                        r"'pointgoal' does not request depth"):
         campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("pointgoal", "constrained"),
                               overrides=[ramp])
+    # a malformed value fails before anything runs, not when the scheduled agent's turn comes; null is the default
+    with pytest.raises(campaign_mod.ConfigError, match=r"start \(1,000,000 frames\) is after end"):
+        campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", overrides=["depth_penalty_ramp=[1M, 500k]"])
+    campaign_mod.Campaign(32, tmp_path / "runs", tmp_path / "results", agents=("pointgoal",),
+                          overrides=["depth_penalty_ramp=null"])
 
 
 def test_sigterm_stops_the_campaign_with_one_line(monkeypatch, tmp_path, capsys):

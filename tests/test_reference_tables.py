@@ -26,9 +26,9 @@ def test_the_shipped_results_readme_is_what_the_tables_give():
         "docs/results/reference/README.md is stale: regenerate it with reference_readme (docs/campaign.md)")
 
 
-def test_an_agent_in_training_says_so_in_both_tables(tmp_path):
-    """An agent with curve points and no test evaluation is "training" at its newest point, not "not trained
-    yet"; one with neither is "not trained yet" (a README that said the second of a run in progress misled)."""
+def test_an_agent_in_training_says_so_in_the_tables(tmp_path):
+    """An agent with curve points and no test evaluation is "training" at its newest point, in Table 1
+    (pointgoal) and Table 2 (scheduled), not "not trained yet"; one with neither is "not trained yet" (a README that said the second of a run in progress misled)."""
     from train.campaign import ORDER
     from train.curves import write_curve
     from train.reference_tables import reference_readme

@@ -96,8 +96,10 @@ def reference_readme(results_dir: Path, agents: tuple[str, ...], draw: bool = Tr
     for a in TABLE1:
         label, sensors, s, spl, _ = REFERENCE[a]
         r = done.get(a)
-        cells = (_not_evaluated(results_dir, a), "", "") if r is None else (f"{int(r.get('frames', 0)):,}", _ci(r, "success"),
-                                                              _ci(r, "spl"))
+        if r is None:
+            cells = (_not_evaluated(results_dir, a), "", "")
+        else:
+            cells = (f"{int(r.get('frames', 0)):,}", _ci(r, "success"), _ci(r, "spl"))
         lines.append(f"| {label} | {sensors} | {' | '.join(cells)} | {_ref(s)} | {_ref(spl)} |")
     lines += ["", "## Table 2", "",
               "| Task, agent | frames | Success | SPL | depth requests / action | depth frames / observation | "

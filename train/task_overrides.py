@@ -39,8 +39,11 @@ def for_task(overrides: list[str], takes: set[str]) -> list[str]:
     return [o for o in overrides if task_option(o) in (None, *takes)]
 
 
-#: run-level config keys that only some agents take -> why a config built without the key cannot take it (or None)
-AGENT_KEYS: dict[str, Callable[[dict], str | None]] = {"depth_penalty_ramp": ramp_refusal}
+#: run-level config keys that only some agents take -> (why a config built without the key cannot take it, or
+#: None; what to do when no agent of a campaign takes it)
+AGENT_KEYS: dict[str, tuple[Callable[[dict], str | None], str]] = {
+    "depth_penalty_ramp": (ramp_refusal, "run it with an agent that requests depth (--agents scheduled), or drop it"),
+}
 
 
 def agent_key(override: str) -> str | None:
@@ -56,20 +59,27 @@ def for_agent(overrides: list[str], build: Callable[[list[str]], dict]) -> list[
     if not keyed:
         return overrides
     plain = build([o for o in overrides if not agent_key(o)])
-    refused = {o for o in keyed if AGENT_KEYS[agent_key(o)](plain) is not None}
+    refused = {o for o in keyed if AGENT_KEYS[agent_key(o)][0](plain) is not None}
     return [o for o in overrides if o not in refused]
 
 
-def check_agent_keys(overrides: list[str], agents: tuple[str, ...], plain_config: Callable[[str], dict]) -> None:
-    """ConfigError for an ``AGENT_KEYS`` override that none of ``agents`` takes, with the first one's reason
-    (``plain_config(agent)``: the agent's config without the ``AGENT_KEYS`` overrides)."""
+def check_agent_keys(overrides: list[str], agents: tuple[str, ...], overrides_of: Callable[[str], list[str]],
+                     build: Build) -> None:
+    """ConfigError, before anything runs, for an ``AGENT_KEYS`` override that none of ``agents`` takes (every
+    agent's reason named) or whose value the first agent that takes it refuses (``build`` validates it);
+    ``overrides_of(agent)``: the overrides that reach the agent's task."""
     for override in overrides:
         key = agent_key(override)
-        if key is None:
+        if key is None or parse_override(override)[1] is None:  # key=null: the default, which every agent takes
             continue
-        reasons = [AGENT_KEYS[key](plain_config(agent)) for agent in agents]
-        if all(reasons):
-            raise ConfigError(f"--set {override}: none of the agents {', '.join(agents)} takes it ({reasons[0]})")
+        refusal, fix = AGENT_KEYS[key]
+        plain = {a: [o for o in overrides_of(a) if not agent_key(o)] for a in agents}
+        reasons = {a: refusal(build(a, plain[a])) for a in agents}
+        takers = [a for a, reason in reasons.items() if reason is None]
+        if not takers:
+            why = "; ".join(dict.fromkeys(reasons.values()))
+            raise ConfigError(f"--set {override}: none of the agents {', '.join(agents)} takes it ({why}): {fix}")
+        build(takers[0], plain[takers[0]] + [override])  # a malformed value fails here, naming the key
 
 
 class CampaignOverrides:
@@ -83,17 +93,18 @@ class CampaignOverrides:
     def __init__(self, overrides: list[str], agents: tuple[str, ...], also: tuple[str, ...], build: Build) -> None:
         self.overrides, self._build = list(overrides), build
         self._taken = options_taken(self.overrides, [*agents, *also], self.task_name)
-        check_agent_keys(self.overrides, agents, lambda a: build(a, [o for o in self._task_options(a) if not agent_key(o)]))
+        check_agent_keys(self.overrides, agents, self._for_task, build)
 
     def task_name(self, agent: str) -> str:
         """The agent's suite task under the overrides that are neither task options nor ``AGENT_KEYS``."""
         return self._build(agent, [o for o in for_task(self.overrides, set()) if not agent_key(o)])["env"]["task"]
 
-    def _task_options(self, agent: str) -> list[str]:
+    def _for_task(self, agent: str) -> list[str]:
+        """The overrides without the task options that the agent's task does not take."""
         if not self._taken:
             return self.overrides
         return for_task(self.overrides, self._taken.get(agent) or option_names(self.task_name(agent)))
 
     def reaching(self, agent: str, build: Callable[[list[str]], dict]) -> list[str]:
         """The overrides that reach ``agent`` (``build(overrides)``: its config, with what the campaign adds)."""
-        return for_agent(self._task_options(agent), build)
+        return for_agent(self._for_task(agent), build)
