@@ -1,6 +1,6 @@
 preset: pointgoal
 budget: full
-frames: 1000000
+frames: 1250000
 seed: 0
 device: cpu
 env:
@@ -17,7 +17,7 @@ env:
   max_episode_length: 500
 runner:
   num_steps_per_env: 150
-  max_iterations: 417
+  max_iterations: 521
   save_interval: 25
   log_interval: 10
   obs_groups: null
