@@ -52,13 +52,18 @@ def agent_key(override: str) -> str | None:
     return path[0] if len(path) == 1 and path[0] in AGENT_KEYS else None
 
 
+def without_agent_keys(overrides: list[str]) -> list[str]:
+    """``overrides`` without those of ``AGENT_KEYS``, the order kept."""
+    return [o for o in overrides if not agent_key(o)]
+
+
 def for_agent(overrides: list[str], build: Callable[[list[str]], dict]) -> list[str]:
     """``overrides`` without the ``AGENT_KEYS`` ones that the agent cannot take (``build``: its config from
     overrides), the order kept."""
     keyed = [o for o in overrides if agent_key(o)]
     if not keyed:
         return overrides
-    plain = build([o for o in overrides if not agent_key(o)])
+    plain = build(without_agent_keys(overrides))
     refused = {o for o in keyed if AGENT_KEYS[agent_key(o)][0](plain) is not None}
     return [o for o in overrides if o not in refused]
 
@@ -68,12 +73,13 @@ def check_agent_keys(overrides: list[str], agents: tuple[str, ...], overrides_of
     """ConfigError, before anything runs, for an ``AGENT_KEYS`` override that none of ``agents`` takes (every
     agent's reason named) or whose value the first agent that takes it refuses (``build`` validates it);
     ``overrides_of(agent)``: the overrides that reach the agent's task."""
+    plain: dict[str, list[str]] = {}
     for override in overrides:
         key = agent_key(override)
         if key is None or parse_override(override)[1] is None:  # key=null: the default, which every agent takes
             continue
         refusal, fix = AGENT_KEYS[key]
-        plain = {a: [o for o in overrides_of(a) if not agent_key(o)] for a in agents}
+        plain = plain or {a: without_agent_keys(overrides_of(a)) for a in agents}  # the same for every key
         reasons = {a: refusal(build(a, plain[a])) for a in agents}
         takers = [a for a, reason in reasons.items() if reason is None]
         if not takers:
@@ -97,7 +103,7 @@ class CampaignOverrides:
 
     def task_name(self, agent: str) -> str:
         """The agent's suite task under the overrides that are neither task options nor ``AGENT_KEYS``."""
-        return self._build(agent, [o for o in for_task(self.overrides, set()) if not agent_key(o)])["env"]["task"]
+        return self._build(agent, without_agent_keys(for_task(self.overrides, set())))["env"]["task"]
 
     def _for_task(self, agent: str) -> list[str]:
         """The overrides without the task options that the agent's task does not take."""
